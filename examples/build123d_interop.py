@@ -46,7 +46,7 @@ print(f"build123d face: area {face.area:.1f} m²")
 
 tube = Tube.parse("41.7x3.5")
 gfrp = Material.gfrp()
-shape = Surface.from_face(face)
+shape = Surface.from_face(face, unit="m")
 print(curvature_report(shape, tube, gfrp).summary())
 
 # u runs along the arches (u = 0 and 1 are the ground lines; check with shape.evaluate(0, 0.5)):

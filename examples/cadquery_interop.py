@@ -44,7 +44,7 @@ print(f"cadquery face: area {face.Area():.1f} m²")
 # ------------------------------------------------------------------------------- gscad
 tube = Tube.parse("41.7x3.5")
 gfrp = Material.gfrp()
-shape = Surface.from_face(face)
+shape = Surface.from_face(face, unit="m")
 print(curvature_report(shape, tube, gfrp).summary())
 
 # u runs along the vault, v across it: v = 0 and v = 1 are the ground lines (see shape.evaluate(0.5, 0))

@@ -104,6 +104,9 @@ def _new_doc() -> TDocStd_Document:
 
 
 def _label_name(label: TDF_Label) -> str:
+    # FindAttribute on a label without a name crashes OCP 8.0 on XCAF sub-shape labels: ask first
+    if label.IsNull() or not label.IsAttribute(TDataStd_Name.GetID_s()):
+        return ""
     attr = TDataStd_Name()
     if label.FindAttribute(TDataStd_Name.GetID_s(), attr):
         return attr.Get().ToExtString().strip()
@@ -304,7 +307,7 @@ def list_faces(path: str | Path) -> list[FaceInfo]:
     else:
         found = _read_brep(p)
     names = _display_names([n for _, n in found])
-    return [FaceInfo(k, names[k], (lambda f=f: Surface.from_face(f))) for k, (f, _) in enumerate(found)]
+    return [FaceInfo(k, names[k], (lambda f=f: Surface.from_face(f, unit="m", warn_size=False))) for k, (f, _) in enumerate(found)]
 
 
 def _listing(faces: list[FaceInfo], limit: int = 20) -> str:

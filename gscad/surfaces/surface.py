@@ -17,10 +17,12 @@ from OCP.BRepTools import BRepTools
 from OCP.Geom import Geom_BSplineSurface, Geom_Surface
 from OCP.TopAbs import TopAbs_FACE
 from OCP.TopoDS import TopoDS_Shape
+from OCP.gp import gp_Pnt
 
 from gscad import _occ
 from gscad.errors import GeometryError, InputError
 from gscad.surfaces import _bspline
+from gscad.units import Unit, check_size, unit_scale
 
 if TYPE_CHECKING:  # pragma: no cover
     import build123d
@@ -115,8 +117,25 @@ class Surface:
         return from_boundary(curves)
 
     @classmethod
-    def from_face(cls, face: Any) -> "Surface":
-        """Surface of a build123d ``Face``, cadquery ``Face`` or ``TopoDS_Face``, trimmed to its UV bounds."""
+    def from_face(cls, face: Any, unit: Unit = "mm", *, warn_size: bool = True) -> "Surface":
+        """Surface of a build123d ``Face``, cadquery ``Face`` or ``TopoDS_Face``, trimmed to its UV bounds.
+
+        Args:
+            face: the face.
+            unit: the length unit of the face's coordinates: 'mm' (the default, the build123d and
+                cadquery convention), 'cm', 'm', 'in', 'ft', or a number of metres per unit. The
+                surface is scaled to metres: its poles are multiplied by the unit's size, weights and
+                knots are kept, so (u, v) are exactly the parameters of the face's surface.
+            warn_size: warn when the surface is implausibly small or large (below); a file reader
+                that makes its own check (naming the file and ``units=``) passes False.
+
+        A surface smaller than 1 m or larger than 1 km across after conversion gets a warning naming
+        the unit assumed (see :func:`gscad.units.check_size`).
+
+        Raises:
+            InputError: not a face, or an unknown ``unit`` (the message lists the valid names).
+        """
+        scale = unit_scale(unit)
         shape = getattr(face, "wrapped", face)
         if not isinstance(shape, TopoDS_Shape) or shape.IsNull():
             raise InputError(f"from_face takes a build123d/cadquery Face or a TopoDS_Face, "
@@ -127,7 +146,13 @@ class Surface:
         topo_face = _occ.as_face(shape)
         geom = BRep_Tool.Surface_s(topo_face)
         u0, u1, v0, v1 = BRepTools.UVBounds_s(topo_face)
-        return cls(_occ.bspline_surface(geom, (u0, u1, v0, v1)))
+        bspline = _occ.bspline_surface(geom, (u0, u1, v0, v1))  # a copy: scaling it leaves the face alone
+        if scale != 1.0:
+            bspline.Scale(gp_Pnt(0.0, 0.0, 0.0), scale)
+        srf = cls(bspline)
+        if warn_size:
+            check_size(srf.size, unit, "the face")
+        return srf
 
     @classmethod
     def read(cls, path: str | Path, face: int | str | None = None) -> "Surface":
@@ -351,15 +376,49 @@ class Surface:
             w[i, j] = float(weight)
         return self.with_poles(poles, w)
 
-    def to_face(self) -> "build123d.Face":
-        """The surface as a build123d Face (untrimmed)."""
+    def to_face(self, unit: Unit = "mm") -> "build123d.Face":
+        """The surface as a build123d Face (untrimmed), in ``unit`` (default 'mm', build123d's convention).
+
+        ``unit`` as in :meth:`from_face`: the poles are divided by the unit's size (weights, knots and
+        so (u, v) unchanged), so ``Surface.from_face(srf.to_face(unit), unit)`` is ``srf`` again and
+        ``build123d.export_step(srf.to_face(), path)`` with build123d's default (mm) has the right size.
+        """
         import build123d
 
-        return build123d.Face(self.to_topods())
+        return build123d.Face(self._face(unit_scale(unit)))
+
+    def to_build123d(self, unit: Unit = "mm") -> "build123d.Face":
+        """Same as :meth:`to_face`: the surface as a build123d Face in ``unit`` (default 'mm')."""
+        return self.to_face(unit)
+
+    def to_cadquery(self, unit: Unit = "mm") -> Any:
+        """The surface as a cadquery Face (untrimmed) in ``unit`` (default 'mm', cadquery's convention).
+
+        Needs the ``cadquery`` extra.
+        """
+        try:
+            import cadquery as cq
+        except ImportError as exc:
+            from gscad.errors import MissingExtraError
+
+            raise MissingExtraError("cadquery", "cadquery", "Surface.to_cadquery") from exc
+        return cq.Face(self._face(unit_scale(unit)))
 
     def to_topods(self):
-        """The surface as a ``TopoDS_Face``."""
-        maker = BRepBuilderAPI_MakeFace(self._occ, 1e-7)
+        """The surface as a ``TopoDS_Face`` in metres: the raw OCC handle of gscad's own geometry.
+
+        Unlike :meth:`to_face` there is no unit conversion: OCC shapes handed around inside gscad (and
+        to OCC algorithms) are in metres, as :attr:`occ` is.
+        """
+        return self._face(1.0)
+
+    def _face(self, scale: float):
+        """A ``TopoDS_Face`` of the surface with lengths divided by ``scale`` (metres per unit)."""
+        geom = self._occ
+        if scale != 1.0:
+            geom = self._occ.Copy()
+            geom.Scale(gp_Pnt(0.0, 0.0, 0.0), 1.0 / scale)
+        maker = BRepBuilderAPI_MakeFace(geom, 1e-7 / scale)
         if not maker.IsDone():  # pragma: no cover - a valid B-spline always makes a face
             raise GeometryError("OpenCascade could not make a face of the surface")
         return maker.Face()

@@ -178,7 +178,7 @@ def test_wireframe_accepts_edges_and_wires_like_build123d():
     assert np.abs(near - from_wire.evaluate(uu, vv)).max() < 1e-6
     # build123d's own Gordon face of the same edges is the same surface (independent wrapper)
     face = bd.Face.make_gordon_surface(edges_p, edges_g)
-    assert np.abs(Surface.from_face(face).evaluate(uu, vv) - ref.evaluate(uu, vv)).max() < 1e-9
+    assert np.abs(Surface.from_face(face, unit="m").evaluate(uu, vv) - ref.evaluate(uu, vv)).max() < 1e-9
 
 
 def test_wireframe_errors_name_the_curves():

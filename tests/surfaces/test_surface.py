@@ -266,17 +266,17 @@ def test_to_face_keeps_the_geometry():
     import build123d
 
     srf = nurbs()
-    face = srf.to_face()
+    face = srf.to_face(unit="m")  # this test is about the geometry: no unit conversion
     assert isinstance(face, build123d.Face)
     # OCC's surface integral with a tight tolerance (build123d's Face.area uses a loose one: 6e-4 off here)
     props = GProp_GProps()
     BRepGProp.SurfaceProperties_s(face.wrapped, props, 1e-10)
     assert props.Mass() == pytest.approx(srf.area(samples_per_span=32), rel=5e-7)
     assert face.area == pytest.approx(srf.area(), rel=2e-3)
-    back = Surface.from_face(face)
+    back = Surface.from_face(face, unit="m")
     u, v = random_uv(srf, 30, seed=10)
     np.testing.assert_allclose(back.evaluate(u, v), srf.evaluate(u, v), atol=1e-12 * srf.size)
-    assert Surface.from_face(srf.to_topods()).is_rational
+    assert Surface.from_face(srf.to_topods(), unit="m").is_rational
 
 
 @pytest.mark.parametrize("name", list(SURFACES))
