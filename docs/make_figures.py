@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 
 from gscad._files import save_figure  # noqa: E402
 from gscad.compass.plots import plot_mesh_3d  # noqa: E402
-from gscad.compass.search_plots import plot_trials  # noqa: E402
+from gscad.compass.search_plots import plot_trials, structural_marks  # noqa: E402
 from gscad.pipeline import Design  # noqa: E402
 
 DPI = 60
@@ -24,7 +24,7 @@ def main(folder: Path) -> None:
     design = Design.demo().run()
     figures = {
         "curvature.png": design.curvature.plot(view="plan"),
-        "search.png": plot_trials(design.search),
+        "search.png": plot_trials(design.search, **structural_marks(design.structural_choice)),
         "mesh.png": plot_mesh_3d(design.trimmed),
         "flat_grid.png": design.fabrication.flat.plot(labels=False),
         "stress.png": design.erected.figure(),

@@ -52,11 +52,12 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
     put("mesh/mesh_3d.png", save_figure(plot_mesh_3d(design.trimmed), mesh / "mesh_3d.png"))
     put("mesh/mesh_uv.png", save_figure(plot_mesh_uv(design.grid), mesh / "mesh_uv.png"))
     if design.search is not None:
-        from gscad.compass.search_plots import plot_trials
+        from gscad.compass.search_plots import plot_trials, structural_marks
 
         design.search.table_csv(mesh / "search_trials.csv")
         put("mesh/search_trials.csv", mesh / "search_trials.csv")
-        put("mesh/search_trials.png", save_figure(plot_trials(design.search), mesh / "search_trials.png"))
+        marks = structural_marks(getattr(design, "structural_choice", None))
+        put("mesh/search_trials.png", save_figure(plot_trials(design.search, **marks), mesh / "search_trials.png"))
         put("mesh/search.json", design.search.save_json(mesh / "search.json"))
 
     for name, path in design.fabrication.export(fab).items():

@@ -350,6 +350,24 @@ def _in_tri(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.nd
     return ~(neg & pos)
 
 
+#: significant digits at which the search compares values (objective, score, coverage, shear): a
+#: relative resolution of 1e-9 (one part in 10^9 .. 10^10). Round-off of the metrics is ~1e-14 relative
+#: (nodes solved to machine precision, curvature by second differences over w²), so another CPU, BLAS
+#: kernel or numpy build changes no quantised value except at a rounding boundary; and 1e-9 of a
+#: utilisation, a length or a count means nothing physically (0.13 Pa of 133 MPa, 0.6 µm of 600 m).
+#: Equal quantised values are ties, broken by the trial number (the earlier trial ranks first).
+SIGNIFICANT_DIGITS = 10
+
+
+def quantise(x: float) -> float:
+    """x rounded to :data:`SIGNIFICANT_DIGITS` significant digits (decimal, correctly rounded by
+    Python's float formatting, so the same on every platform); inf, nan and 0 are returned as they are."""
+    x = float(x)
+    if x == 0.0 or not math.isfinite(x):
+        return x
+    return float(f"{x:.{SIGNIFICANT_DIGITS - 1}e}")
+
+
 def _metric(metrics: dict, name: str) -> float:
     if name == "max_shear":  # the objective is the largest |shear|; the table keeps the signed extremes
         return max(abs(float(metrics["min_shear"])), abs(float(metrics["max_shear"])))
@@ -358,28 +376,34 @@ def _metric(metrics: dict, name: str) -> float:
 
 def _objective_value(objective: Any, metrics: dict) -> float:
     if isinstance(objective, str):
-        return _metric(metrics, objective)
-    return float(sum(float(wt) * _metric(metrics, k) for k, wt in objective.items()))
+        return quantise(_metric(metrics, objective))
+    return quantise(sum(float(wt) * quantise(_metric(metrics, k)) for k, wt in objective.items()))
 
 
 def _score(problem: _Problem, row: dict) -> None:
-    """Feasibility, objective and the optimiser's score.
+    """Feasibility, objective and the optimiser's score, every one at the resolution of :func:`quantise`.
 
-    Feasible: score = 1/2 + atan(objective)/pi, in (0, 1) and increasing with the objective. Infeasible:
+    Feasible: coverage >= coverage_min and |shear| <= locking angle, both compared quantised. The
+    objective is quantised; score = 1/2 + atan(objective)/pi, in (0, 1) and increasing with the
+    objective, quantised again (so that equal objectives give equal scores on any libm). Infeasible:
     score = 1 + 100 (coverage deficit) + 10 (shear excess, rad) >= 1, so that the optimiser is pulled
-    towards covering nets; a failed trial scores 1000."""
+    towards covering nets; a failed trial scores 1000. Every comparison of trials (the scan's ranking,
+    the best so far, the result, the candidates of a structural re-ranking) sorts by (score, trial);
+    differential evolution keeps the newer member on equal scores (scipy's rule), deterministic too."""
     error = row["status"].startswith("error")
-    deficit = max(0.0, problem.coverage_min - row["coverage"])
-    excess = max(0.0, max(abs(row["min_shear"]), abs(row["max_shear"])) - problem.lock)
-    row["feasible"] = bool(not error and deficit == 0.0 and excess == 0.0)
+    coverage = quantise(row["coverage"])
+    shear = quantise(max(abs(row["min_shear"]), abs(row["max_shear"])))
+    deficit = max(0.0, problem.coverage_min - coverage)
+    excess = max(0.0, shear - problem.lock)
+    row["feasible"] = bool(not error and coverage >= problem.coverage_min and shear <= problem.lock)
     row["objective"] = math.inf if error else _objective_value(problem.objective, row)
     if row["feasible"]:
-        row["score"] = 0.5 + math.atan(row["objective"]) / math.pi
+        row["score"] = quantise(0.5 + math.atan(row["objective"]) / math.pi)
         row["status"] = "ok"
     elif error:
         row["score"] = 1000.0
     else:
-        row["score"] = 1.0 + 100.0 * deficit + 10.0 * excess
+        row["score"] = quantise(1.0 + 100.0 * deficit + 10.0 * excess)
         row["status"] = "low_coverage" if deficit > 0 else "locked"
 
 

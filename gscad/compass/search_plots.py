@@ -4,13 +4,13 @@ and the best net with its guides (plan view). matplotlib ``Figure`` objects, no 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
 from gscad.errors import InputError
 
-__all__ = ["plot_trials", "plot_best", "save_figure"]
+__all__ = ["plot_trials", "plot_best", "save_figure", "structural_marks"]
 
 
 def _figure(ax, size=(7.0, 5.0)):
@@ -22,13 +22,18 @@ def _figure(ax, size=(7.0, 5.0)):
     return fig, fig.add_subplot(1, 1, 1)
 
 
-def plot_trials(result, ax: Any = None, *, allowable: float | None = None):
+def plot_trials(result, ax: Any = None, *, allowable: float | None = None, used: int | None = None,
+                why: str | None = None, candidates: Sequence[int] = ()):
     """Every trial as a point: coverage of the target (%) against the largest bar stress (MPa).
 
     Feasible trials (coverage >= coverage_min and shear within the locking limit) are filled, the
-    others hollow; the best trial is starred. The vertical line is coverage_min; the horizontal one
-    the allowable stress (``allowable`` Pa, default from the search's material and term).
-    Returns the matplotlib Figure.
+    others hollow; the search's best trial is starred. The vertical line is coverage_min; the horizontal
+    one the allowable stress (``allowable`` Pa, default from the search's material and term).
+
+    used: the trial whose guides the design uses, when it is not the search's best (e.g. after the
+    structural re-ranking of ``search.structural``): marked apart, with ``why`` in the legend and the
+    title ("used: trial 218 (largest structural margin of the 6 best)"). candidates: the trials that
+    were compared to choose it (outlined squares). Returns the matplotlib Figure.
     """
     t = result.table
     if result.nfev == 0:
@@ -44,10 +49,28 @@ def plot_trials(result, ax: Any = None, *, allowable: float | None = None):
     if feas.any():
         ax.scatter(cov[feas], sig[feas], s=18, c="tab:green", edgecolors="darkgreen", linewidths=0.5,
                    label=f"feasible ({int(feas.sum())})")
-    if result.x is not None:
-        k = int(result.x["trial"])
-        ax.scatter([cov[k]], [sig[k]], s=160, marker="*", c="tab:red", edgecolors="k", linewidths=0.6,
-                   zorder=5, label=f"best (trial {k})")
+    best = None if result.x is None else int(result.x["trial"])
+    marked = used is not None  # a caller that says which trial it uses
+    used = best if used is None else int(used)
+    for k in (used, *candidates):
+        if k is not None and not 0 <= int(k) < result.nfev:
+            raise InputError(f"trial {k} is not in the search's table (trials 0 to {result.nfev - 1})")
+    cand = sorted({int(k) for k in candidates} - {best, used})
+    if cand:
+        ax.scatter(cov[cand], sig[cand], s=70, marker="s", facecolors="none", edgecolors="tab:purple",
+                   linewidths=1.0, zorder=4, label=f"also checked ({len(cand)})")
+    reason = f" ({why})" if why else ""
+    if best is not None:
+        obj = result.settings.get("objective")
+        lowest = f": lowest {obj}" if isinstance(obj, str) else ""
+        label = (f"best (trial {best}{lowest})" if not marked else
+                 f"search's best and used (trial {best}){reason}" if used == best else
+                 f"search's best (trial {best}{lowest})")
+        ax.scatter([cov[best]], [sig[best]], s=160, marker="*", c="tab:red", edgecolors="k", linewidths=0.6,
+                   zorder=5, label=label)
+    if used is not None and used != best:
+        ax.scatter([cov[used]], [sig[used]], s=120, marker="D", c="tab:blue", edgecolors="k", linewidths=0.6,
+                   zorder=6, label=f"used: trial {used}{reason}")
     cmin = result.settings.get("coverage_min")
     if cmin is not None:
         ax.axvline(100.0 * cmin, color="tab:blue", lw=0.8, ls="--", label=f"coverage {100 * cmin:.1f} %")
@@ -64,10 +87,27 @@ def plot_trials(result, ax: Any = None, *, allowable: float | None = None):
                    label=f"allowable {allowable / 1e6:.0f} MPa")
     ax.set_xlabel("coverage of the target (%)")
     ax.set_ylabel("largest bar stress (MPa)")
-    ax.set_title(f"guide search: {result.nfev} trials (Fig. 21)")
+    title = f"guide search: {result.nfev} trials (Fig. 21)"
+    if used is not None and used != best:
+        title += f"\nthe design uses trial {used}, not the search's best {best}" + (f": {why}" if why else "")
+    ax.set_title(title, fontsize=10)
     ax.grid(True, lw=0.3)
     ax.legend(fontsize=8, loc="best")
     return fig
+
+
+def structural_marks(choice: Sequence[dict] | None) -> dict:
+    """plot_trials keywords (used, why, candidates) from a design's structural re-ranking
+    (``Design.structural_choice``: the kept candidate first, each a dict with "trial"); {} without one.
+
+        plot_trials(design.search, **structural_marks(design.structural_choice))
+    """
+    if not choice:
+        return {}
+    trials = [int(c["trial"]) for c in choice]
+    n = len(trials)
+    why = "largest structural margin of the best" if n == 1 else f"largest structural margin of the {n} best"
+    return {"used": trials[0], "why": why, "candidates": trials}
 
 
 def plot_best(result, ax: Any = None, *, samples: int = 120, view: str = "plan"):

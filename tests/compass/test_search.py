@@ -250,6 +250,32 @@ def test_figures(dome, ground, tmp_path):
         assert p.stat().st_size > 1000
 
 
+def test_trials_figure_marks_the_trial_the_design_uses(dome, ground):
+    # after a structural re-ranking the design may use another trial than the search's best: the figure
+    # marks both and says why, in the legend and the title
+    from gscad.compass.search_plots import plot_trials, structural_marks
+
+    res = search_guides(dome, ground, 1.0, TUBE, GFRP, trials=8, seed=0, max_workers=1,
+                        space=SearchSpace(u=(0.4, 0.6), v=(0.4, 0.6)))
+    best = res.x["trial"]
+    other = next(k for k in range(res.nfev) if k != best and res.table["feasible"][k])
+    choice = [{"trial": other, "margin": 1.2}, {"trial": best, "margin": 1.1}, {"trial": 7, "margin": 0.9}]
+    marks = structural_marks(choice)
+    assert marks == {"used": other, "why": "largest structural margin of the 3 best", "candidates": [other, best, 7]}
+    ax = plot_trials(res, **marks).axes[0]
+    labels = ax.get_legend_handles_labels()[1]
+    assert f"used: trial {other} (largest structural margin of the 3 best)" in labels
+    assert any(lb.startswith(f"search's best (trial {best}") for lb in labels)
+    assert "also checked (1)" in labels
+    assert f"the design uses trial {other}, not the search's best {best}" in ax.get_title()
+    # the same trial: one mark that says both
+    labels = plot_trials(res, used=best, why="w").axes[0].get_legend_handles_labels()[1]
+    assert f"search's best and used (trial {best}) (w)" in labels
+    assert structural_marks([]) == {} and structural_marks(None) == {}
+    with pytest.raises(InputError):
+        plot_trials(res, used=res.nfev)
+
+
 def test_quiet_by_default_progress_when_asked(dome, ground, capsys):
     kw = dict(trials=8, seed=0, max_workers=1, space=SearchSpace(u=(0.45, 0.55), v=(0.45, 0.55)))
     search_guides(dome, ground, 1.0, TUBE, GFRP, **kw)
@@ -337,3 +363,66 @@ def test_search_on_a_cut_with_dropped_pieces_is_feasible(demo_cut):
     kept = res.trimmed.valid
     assert kept.sum() > 100
     assert np.all(c.inside(res.grid.uv[kept][:, 0], res.grid.uv[kept][:, 1]))
+
+
+# ---------------------------------------------------------------------------------------------- round-off
+def _ranking(res) -> list[int]:
+    """Trial numbers by (score, trial): the order every comparison of the search uses."""
+    t = res.table
+    return sorted(range(res.nfev), key=lambda k: (float(t["score"][k]), int(t["trial"][k])))
+
+
+def _perturb_metrics(monkeypatch, rel: float, seed: int) -> None:
+    """Multiply every number grid_metrics returns by (1 + rel * N(0, 1)): the round-off another CPU, BLAS
+    kernel or numpy build could add (both the trials' and the exact rebuild's metrics)."""
+    from gscad.compass import _search_trials, search
+
+    real = _search_trials.grid_metrics
+    rng = np.random.default_rng(seed)
+
+    def noisy(problem, grid, covered_mask=None):
+        m = real(problem, grid, covered_mask)
+        return {k: float(v) * (1.0 + rel * rng.standard_normal()) if isinstance(v, (int, float)) else v
+                for k, v in m.items()}
+
+    monkeypatch.setattr(_search_trials, "grid_metrics", noisy)
+    monkeypatch.setattr(search, "grid_metrics", noisy)
+
+
+@pytest.mark.parametrize("objective", ["max_utilisation", "bar_count"])
+def test_round_off_noise_does_not_change_the_search(dome, ground, monkeypatch, objective):
+    # 1e-12 relative noise on every metric is 1000x below the search's resolution (quantise: 10
+    # significant digits): the same trials are evaluated (differential evolution follows the same path),
+    # in the same ranking, and the same guides are chosen. bar_count is the hard case: integer counts tie
+    # between many trials, and the ties must be broken by the trial number, not by the noise.
+    space = SearchSpace(u=(0.35, 0.65), v=(0.35, 0.65))
+    kw = dict(space=space, trials=40, seed=3, max_workers=1, objective=objective)
+    clean = search_guides(dome, ground, 1.0, TUBE, GFRP, **kw)
+    assert clean.success and clean.n_feasible >= 5
+    for seed in (1, 2):
+        with monkeypatch.context() as mp:
+            _perturb_metrics(mp, 1e-12, seed)
+            noisy = search_guides(dome, ground, 1.0, TUBE, GFRP, **kw)
+        assert noisy.x == clean.x
+        for c in ("u", "v", "angle", "crossing"):  # the same trials, in the same order
+            assert np.array_equal(noisy.table[c], clean.table[c])
+        assert _ranking(noisy) == _ranking(clean)
+        assert np.array_equal(noisy.table["objective"], clean.table["objective"])
+        assert np.array_equal(noisy.table["feasible"], clean.table["feasible"])
+    if objective == "bar_count":  # the test has teeth: the counts do tie
+        feas = clean.table["feasible"]
+        assert len(set(clean.table["objective"][feas].tolist())) < int(feas.sum())
+
+
+def test_quantise_resolution():
+    from gscad.compass._search_trials import SIGNIFICANT_DIGITS, quantise
+
+    assert SIGNIFICANT_DIGITS == 10
+    assert quantise(0.9266246159713944) == 0.926624616
+    assert quantise(42.0 * (1 + 1e-12)) == 42.0
+    assert quantise(581.0564980312764) == 581.056498
+    assert quantise(0.0) == 0.0 and quantise(math.inf) == math.inf
+    # values 1e-12 apart are equal once quantised (unless a rounding boundary falls between them,
+    # which happens with probability ~1e-12 / 1e-10 per value)
+    x = 0.123456789012345
+    assert quantise(x) == quantise(x * (1 + 1e-12))
