@@ -25,6 +25,7 @@ from gscad.errors import GeometryError, InputError
 try:  # OCP >= 8.0
     from OCP.collections import Array1_double as _Array1OfReal
     from OCP.collections import Array1_gp_Pnt as _Array1OfPnt
+    from OCP.collections import Array1_gp_Pnt2d as _Array1OfPnt2d
     from OCP.collections import Array1_int as _Array1OfInteger
     from OCP.collections import Array2_double as _Array2OfReal
     from OCP.collections import Array2_gp_Pnt as _Array2OfPnt
@@ -33,6 +34,7 @@ try:  # OCP >= 8.0
     OCP8 = True
 except ImportError:  # OCP 7.x
     from OCP.TColgp import TColgp_Array1OfPnt as _Array1OfPnt
+    from OCP.TColgp import TColgp_Array1OfPnt2d as _Array1OfPnt2d
     from OCP.TColgp import TColgp_Array2OfPnt as _Array2OfPnt
     from OCP.TColStd import TColStd_Array1OfInteger as _Array1OfInteger
     from OCP.TColStd import TColStd_Array1OfReal as _Array1OfReal
@@ -47,6 +49,7 @@ __all__ = [
     "OCP8",
     "OCP_VERSION",
     "arr1_pnt",
+    "arr1_pnt2d",
     "arr2_pnt",
     "arr1_real",
     "arr2_real",
@@ -54,6 +57,7 @@ __all__ = [
     "list_of_shapes",
     "as_face",
     "bspline_surface",
+    "nurbs_face",
     "bspline_arrays",
     "curvatures_at",
     "box_corners",
@@ -66,6 +70,16 @@ def arr1_pnt(points: Sequence[Sequence[float]]):
     a = _Array1OfPnt(1, len(points))
     for i, p in enumerate(points):
         a.SetValue(i + 1, gp_Pnt(*map(float, p)))
+    return a
+
+
+def arr1_pnt2d(points: Sequence[Sequence[float]]):
+    """(n, 2) → 1-based array of gp_Pnt2d."""
+    from OCP.gp import gp_Pnt2d
+
+    a = _Array1OfPnt2d(1, len(points))
+    for i, p in enumerate(points):
+        a.SetValue(i + 1, gp_Pnt2d(*map(float, p)))
     return a
 
 
@@ -151,6 +165,24 @@ def bspline_surface(surface: Geom_Surface, bounds: tuple[float, float, float, fl
     if s.IsVPeriodic():
         s.SetVNotPeriodic()
     return s
+
+
+def nurbs_face(face: TopoDS_Face) -> TopoDS_Face:
+    """``face`` itself when its surface is a B-spline; else the face converted exactly to a (rational)
+    B-spline face, its trim curves re-expressed in the new surface's (u, v) (BRepBuilderAPI_NurbsConvert)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+
+    if isinstance(BRep_Tool.Surface_s(face), Geom_BSplineSurface):
+        return face
+    try:
+        with quiet():
+            converted = BRepBuilderAPI_NurbsConvert(face, True).Shape()
+    except Exception as exc:  # Standard_Failure on surfaces OCC cannot convert
+        raise GeometryError(f"OpenCascade could not convert the face to a NURBS face ({exc})") from exc
+    if converted.IsNull() or converted.ShapeType() != face.ShapeType():
+        raise GeometryError("OpenCascade could not convert the face to a NURBS face")
+    return as_face(converted)
 
 
 def bspline_arrays(s: Geom_BSplineSurface) -> dict:

@@ -14,6 +14,10 @@ signed distance is sampled at 16 steps along the segment and the first sign chan
 where it leaves the kept piece through the support outline. A segment to a node of a dropped piece
 that never goes below the cutting surface (it passes where two pieces touch) ends *free* at the last
 kept node: there is no support outline to end on.
+
+Trimming by a CAD face's own boundary (``gscad.surfaces.FaceBoundary``, or the Cut it makes) cuts the
+bars exactly on the face's outer loop (supports); a bar that runs into a hole of the face ends free at
+its last node before the hole (a hole is a free edge, not a support).
 """
 
 from __future__ import annotations
@@ -220,6 +224,10 @@ def trim_grid(grid: Grid, cutting: Any, *, islands: bool = False, tol: float = 1
             cut_at = {n: (cuv[n], cxyz[n]) for n in range(len(segs))}
         else:
             cut_at = _first_crossings(grid.surface, cutting, uv_in, uv_out, tol)
+        if hasattr(cutting, "is_support") and cut_at:  # a face boundary: bars stop free at its holes
+            keys = sorted(cut_at)
+            held = np.asarray(cutting.is_support(np.array([cut_at[n][1] for n in keys])), bool)
+            cut_at = {n: cut_at[n] for n, h in zip(keys, held) if h}
 
     bars: list[TrimmedBar] = []
     sup_pts, sup_uv, sup_bar, sup_end = [], [], [], []

@@ -1,5 +1,6 @@
 """Stage 1: the design surface, its curvature check and fairing, the domain and the cutting surface."""
 
+from gscad.surfaces.boundary import BoundaryCurve, FaceBoundary
 from gscad.surfaces.builders import from_boundary, from_points, from_poles, from_wireframe
 from gscad.surfaces.curvature import CurvatureReport, curvature_report
 from gscad.surfaces.cutting import CuttingSurface, Plane, SurfaceCut, cutting_from_dict
@@ -13,5 +14,5 @@ __all__ = [
     "from_points", "from_poles", "from_wireframe", "from_boundary",
     "read_surface", "write_surface", "list_faces",
     "curvature_report", "CurvatureReport", "fair", "FairingReport",
-    "extend", "cut", "Cut", "Plane", "SurfaceCut", "CuttingSurface", "cutting_from_dict",
+    "extend", "cut", "Cut", "FaceBoundary", "BoundaryCurve", "Plane", "SurfaceCut", "CuttingSurface", "cutting_from_dict",
 ]

@@ -342,6 +342,7 @@ def curvature_report(
     samples: Any = (80, 80),
     term: Term = "long",
     refine: bool = True,
+    boundary: Any = "surface",
 ) -> CurvatureReport:
     """Check Eq. 2 of the paper on a surface: every principal radius R >= R_min = E v / sigma_allow.
 
@@ -353,6 +354,9 @@ def curvature_report(
             included; at least 2 each.
         term: "long" (permanent erection stress, default) or "short".
         refine: polish the worst point between samples with a local maximisation of the curvature.
+        boundary: the trim to check inside (a :class:`~gscad.surfaces.FaceBoundary`): samples outside
+            it are NaN and count for no area. Default: the surface's own ``boundary`` (a face read
+            from a CAD file brings its trim); None checks the whole (u, v) box.
 
     Returns:
         A :class:`CurvatureReport`.
@@ -381,6 +385,12 @@ def curvature_report(
     singular = ~(density > min_density)
     kmax = np.where(singular, np.nan, kmax)
     kmin = np.where(singular, np.nan, kmin)
+    if boundary == "surface":
+        boundary = getattr(surface, "boundary", None)
+    if boundary is not None:  # only the trimmed face is built: the rest of the (u, v) box is not checked
+        outside = ~boundary.inside_uv(uu, vv)
+        kmax, kmin = np.where(outside, np.nan, kmax), np.where(outside, np.nan, kmin)
+        density = np.where(outside, 0.0, density)
     kabs = np.maximum(np.abs(kmax), np.abs(kmin))
     if not np.any(np.isfinite(kabs)):
         raise GeometryError(
@@ -396,9 +406,11 @@ def curvature_report(
     k_worst = float(kabs[i, j])
     if refine and k_worst > 0:
         # between samples, stay clear of singular points, whose rounding noise would look like a peak
-        worst_uv, k_worst = _refine_worst(
+        refined, k_refined = _refine_worst(
             surface, worst_uv, du, dv, _REFINE_DENSITY / _DEGENERATE * min_density
         )
+        if boundary is None or bool(boundary.inside_uv(*refined)):
+            worst_uv, k_worst = refined, k_refined
     worst_point = surface.evaluate(worst_uv[0], worst_uv[1])
     return CurvatureReport(
         u=uu[:, 0].copy(),

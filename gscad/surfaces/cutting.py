@@ -24,7 +24,9 @@ from OCP.TopoDS import TopoDS
 
 from gscad import _occ
 from gscad.errors import InputError
+from gscad.surfaces.boundary import FaceBoundary
 from gscad.surfaces.surface import Surface
+from gscad.units import Unit, scale_shape, unit_scale
 
 if TYPE_CHECKING:  # pragma: no cover
     import build123d
@@ -128,7 +130,8 @@ class Plane:
                 f"({n[0]:.4g}, {n[1]:.4g}, {n[2]:.4g})")
 
     def to_topods(self, size: float = 100.0, center: Any = None):
-        """A square ``TopoDS_Face`` of the plane, side 2·size m, centred at the foot of ``center``."""
+        """A square ``TopoDS_Face`` of the plane, side 2·size m, centred at the foot of ``center``, in metres
+        (the raw OCC face gscad works with; :meth:`to_face` converts to a unit)."""
         from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
         from OCP.gp import gp_Ax3, gp_Dir, gp_Pln, gp_Pnt
 
@@ -140,11 +143,15 @@ class Plane:
         pln = gp_Pln(gp_Ax3(gp_Pnt(*c), gp_Dir(*n)))
         return BRepBuilderAPI_MakeFace(pln, -size, size, -size, size).Face()
 
-    def to_face(self, size: float = 100.0, center: Any = None) -> "build123d.Face":
-        """A finite square build123d Face of the plane (side 2·size m), its normal towards the kept side."""
+    def to_face(self, size: float = 100.0, center: Any = None, unit: Unit = "mm") -> "build123d.Face":
+        """A finite square build123d Face of the plane, its normal towards the kept side.
+
+        ``size`` (half the side) and ``center`` are in metres, as everything in gscad; the face is drawn
+        in ``unit`` (default 'mm', build123d's convention; see :mod:`gscad.units`).
+        """
         import build123d
 
-        return build123d.Face(self.to_topods(size, center))
+        return build123d.Face(scale_shape(self.to_topods(size, center), 1.0 / unit_scale(unit)))
 
     def to_dict(self) -> dict:
         return {"type": "plane", "point": list(self.point), "normal": list(self.normal)}
@@ -270,14 +277,16 @@ class SurfaceCut:
         return f"the cutting surface ({self.surface!r}, {side})"
 
     def to_topods(self):
+        """The cutting surface as a ``TopoDS_Face`` in metres, its normal towards the kept side."""
         face = self.surface.to_topods()
         return _occ.as_face(face.Reversed()) if self.flip else face
 
-    def to_face(self) -> "build123d.Face":
-        """The cutting surface as a build123d Face, its normal towards the kept side."""
+    def to_face(self, unit: Unit = "mm") -> "build123d.Face":
+        """The cutting surface as a build123d Face in ``unit`` (default 'mm'), its normal towards the kept side."""
         import build123d
 
-        return build123d.Face(self.to_topods())
+        face = self.surface.to_face(unit).wrapped
+        return build123d.Face(_occ.as_face(face.Reversed()) if self.flip else face)
 
     def to_dict(self) -> dict:
         return {"type": "surface_cut", "surface": self.surface.to_dict(), "flip": bool(self.flip)}
@@ -293,25 +302,34 @@ CuttingSurface = SurfaceCut
 """Alias of :class:`SurfaceCut`."""
 
 
-def cutting_from_dict(data: dict) -> Plane | SurfaceCut:
-    """Plane or SurfaceCut from its ``to_dict()``."""
+def cutting_from_dict(data: dict) -> Plane | SurfaceCut | FaceBoundary:
+    """Plane, SurfaceCut or FaceBoundary from its ``to_dict()``."""
     kind = data.get("type") if isinstance(data, dict) else None
     if kind == "plane":
         return Plane.from_dict(data)
     if kind == "surface_cut":
         return SurfaceCut.from_dict(data)
-    raise InputError(f"unknown cutting-surface type {kind!r}: expected 'plane' or 'surface_cut'")
+    if kind == "face_boundary":
+        return FaceBoundary.from_dict(data)
+    raise InputError(f"unknown cutting-surface type {kind!r}: expected 'plane', 'surface_cut' or 'face_boundary'")
 
 
-def as_cutting(cutting: Any) -> Plane | SurfaceCut:
-    """Plane or SurfaceCut from a Plane, SurfaceCut, Surface or face (build123d/cadquery/TopoDS)."""
-    if isinstance(cutting, (Plane, SurfaceCut)):
+def as_cutting(cutting: Any, unit: Unit | None = None) -> Plane | SurfaceCut | FaceBoundary:
+    """Plane, SurfaceCut or FaceBoundary from one of those, a Surface or a face (build123d/cadquery/TopoDS).
+
+    ``unit`` is the length unit of a face (as in :meth:`Surface.from_face`: default 'mm' for a
+    build123d/cadquery face, 'm' for a raw ``TopoDS_Face``); Planes, SurfaceCuts and Surfaces are
+    gscad objects, in metres, and ignore it.
+    """
+    if unit is not None:
+        unit_scale(unit)  # a bad unit is refused whatever the cutting surface
+    if isinstance(cutting, (Plane, SurfaceCut, FaceBoundary)):
         return cutting
     if isinstance(cutting, Surface):
         return SurfaceCut(cutting)
     if hasattr(cutting, "wrapped") or type(cutting).__name__.startswith("TopoDS"):
-        return SurfaceCut(Surface.from_face(cutting))
-    raise InputError(f"the cutting surface must be a Plane, a SurfaceCut, a Surface or a face, "
+        return SurfaceCut(Surface.from_face(cutting, unit))
+    raise InputError(f"the cutting surface must be a Plane, a SurfaceCut, a FaceBoundary, a Surface or a face, "
                      f"not {type(cutting).__name__}")
 
 

@@ -19,13 +19,14 @@ from OCP.BRepLib import BRepLib
 from OCP.BRepTools import BRepTools
 from OCP.gp import gp_Pnt2d
 from OCP.IntTools import IntTools_FClass2d
-from OCP.TopAbs import TopAbs_FACE, TopAbs_IN, TopAbs_ON, TopAbs_OUT
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_IN, TopAbs_ON, TopAbs_OUT
 from OCP.TopoDS import TopoDS_Face
 
 from gscad import _occ
 from gscad.errors import GeometryError, InputError
 from gscad.surfaces.cutting import (CuttingSurface, Plane, SurfaceCut, _area, _chain, _outline_edges,
                                     _piece_side, _sample_edge, _shapes, as_cutting, cutting_from_dict)
+from gscad.surfaces.boundary import FaceBoundary
 from gscad.surfaces.surface import Surface
 
 __all__ = ["extend", "cut", "Cut", "Plane", "SurfaceCut", "CuttingSurface", "SIDES"]
@@ -169,6 +170,10 @@ class Cut:
         spacing: the outline point spacing used, m.
         keep: the ``keep`` option of :func:`cut`.
         dropped: the pieces on the kept side that ``keep`` left out (build123d Faces).
+
+    The build123d objects held here (``face``, ``faces``, ``outline_edges``, ``dropped``) are gscad's
+    own data, in metres; :meth:`to_build123d` gives the kept part and its outline in millimetres
+    (build123d's convention) or any ``unit``.
     """
 
     domain: Surface
@@ -190,6 +195,19 @@ class Cut:
     def target(self):
         """The kept face (gsSrf); same as ``face``."""
         return self.face
+
+    def to_build123d(self, unit: Any = "mm"):
+        """The kept part and the support outline as a build123d Compound drawn in ``unit`` (default
+        'mm'), children labelled ``target`` (the kept faces) and ``outline`` (the section edges)."""
+        import build123d as bd
+
+        from gscad.units import scale_shape, unit_scale
+
+        k = 1.0 / unit_scale(unit)
+        faces = [bd.Face(scale_shape(f.wrapped, k)) for f in self.faces]
+        edges = [bd.Edge(scale_shape(e.wrapped, k)) for e in self.outline_edges]
+        return bd.Compound(children=[bd.Compound(children=faces, label="target"),
+                                     bd.Compound(children=edges, label="outline")], label="cut")
 
     @property
     def reaches_domain_boundary(self) -> bool:
@@ -380,7 +398,43 @@ def _select(pieces: list, areas: list[float], keep: Any) -> list[int]:
     return hits
 
 
-def cut(domain: Surface, cutting: Any, *, spacing: float | None = None, keep: Any = "all") -> Cut:
+def _cut_by_boundary(domain: Surface, boundary: FaceBoundary, spacing: float | None) -> Cut:
+    """The domain cut by a CAD face's own trim: the kept part is the face (on the domain), the support
+    outline its outer loop; holes are free edges (they are not in the outline)."""
+    import build123d
+
+    src = boundary.surface
+    if src is not domain:  # the domain must reproduce the face's surface on its (u, v) box (as extend does)
+        uu, vv = src.sample_grid(9, 9)
+        gap = float(np.max(np.linalg.norm(domain.evaluate(uu, vv) - src.evaluate(uu, vv), axis=-1)))
+        if gap > 1e-6 * max(domain.size, 1e-3):
+            raise InputError(f"the face's boundary lies on another surface than the domain ({gap:.3g} m apart): "
+                             "make the domain with extend(surface, d) from the surface the face was read as")
+        boundary = boundary.on(domain)
+    scale = max(domain.size, 1e-3)
+    spacing = scale / 200.0 if spacing is None else float(spacing)
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise InputError(f"outline spacing {spacing} m must be > 0")
+    face = boundary.to_topods()
+    uv = boundary.loop_points(0, 512)
+    xyz = domain.evaluate(uv[:, 0], uv[:, 1])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(np.vstack([xyz, xyz[:1]]), axis=0), axis=1))])
+    n = max(int(np.ceil(arc[-1] / spacing)), 8)
+    at = np.linspace(0.0, arc[-1], n + 1)[:-1]
+    ring = np.vstack([uv, uv[:1]])
+    uv = np.column_stack([np.interp(at, arc, ring[:, 0]), np.interp(at, arc, ring[:, 1])])
+    edges = [build123d.Edge(e) for e in _shapes(BRepTools.OuterWire_s(face), TopAbs_EDGE)]
+    kept = build123d.Face(face)
+    return Cut(domain=domain, cutting=boundary, face=kept, faces=[kept], outline_edges=edges,
+               outline_points=domain.evaluate(uv[:, 0], uv[:, 1]), outline_uv=uv,
+               outline_part=np.zeros(len(uv), int), outline_closed=np.array([True]),
+               area=float(_area(face, domain)),
+               outline_tolerance=max(BRep_Tool.Tolerance_s(e.wrapped) for e in edges),
+               spacing=spacing, keep="all", dropped=[])
+
+
+def cut(domain: Surface, cutting: Any, *, spacing: float | None = None, keep: Any = "all",
+        unit: Any = None) -> Cut:
     """Cut the domain surface by the cutting surface: the kept part (gsSrf) and the support outline.
 
     Args:
@@ -391,6 +445,8 @@ def cut(domain: Surface, cutting: Any, *, spacing: float | None = None, keep: An
         keep: which pieces on the kept side to keep: "all" (default), "largest" (by area; drops
             stray pieces such as the corner "ears" an extension can lift above the ground), or a
             domain parameter (u, v): the piece(s) containing it.
+        unit: the length unit of a ``cutting`` face (default 'mm' for a build123d/cadquery face,
+            'm' for a TopoDS_Face; see :func:`gscad.surfaces.cutting.as_cutting`).
 
     Returns:
         A :class:`Cut`. Its outline is made of the edges of the kept pieces that lie on the cutting
@@ -402,7 +458,9 @@ def cut(domain: Surface, cutting: Any, *, spacing: float | None = None, keep: An
     """
     if not isinstance(domain, Surface):
         raise InputError(f"cut takes a gscad Surface as domain, not {type(domain).__name__}")
-    cutting = as_cutting(cutting)
+    cutting = as_cutting(cutting, unit)
+    if isinstance(cutting, FaceBoundary):
+        return _cut_by_boundary(domain, cutting, spacing)
     if isinstance(keep, list):
         keep = tuple(keep)
     if not (keep in ("all", "largest") or (isinstance(keep, tuple) and len(keep) == 2

@@ -22,7 +22,7 @@ from OCP.gp import gp_Pnt
 from gscad import _occ
 from gscad.errors import GeometryError, InputError
 from gscad.surfaces import _bspline
-from gscad.units import Unit, check_size, unit_scale
+from gscad.units import Unit, check_size, input_unit, unit_scale
 
 if TYPE_CHECKING:  # pragma: no cover
     import build123d
@@ -64,6 +64,10 @@ class Surface:
 
     Build one with the ``from_*`` class methods or ``Surface.read``; ``Surface(geom_surface)`` wraps
     any OCC ``Geom_Surface`` (converted exactly to a non-periodic B-spline).
+
+    Lengths are metres. build123d/cadquery faces come in and go out in millimetres by default
+    (``from_face``, ``to_face``, ``to_build123d``, ``to_cadquery``: ``unit=``); raw OCC objects
+    (``Surface(geom)``, ``occ``, ``to_topods``, a ``TopoDS_Face`` given to ``from_face``) are metres.
     """
 
     def __init__(self, occ: Geom_Surface) -> None:
@@ -84,6 +88,9 @@ class Surface:
             a.setflags(write=False)
         self._power = _bspline.PowerForm(self._homogeneous, self._uknots, self._vknots,
                                          self._udegree, self._vdegree, self._weights is not None)
+        #: the trim of the CAD face this surface was read from (a FaceBoundary in this surface's (u, v)),
+        #: None for a surface made otherwise; surfaces derived from this one (extend, fair) do not carry it
+        self.boundary = None
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -117,15 +124,22 @@ class Surface:
         return from_boundary(curves)
 
     @classmethod
-    def from_face(cls, face: Any, unit: Unit = "mm", *, warn_size: bool = True) -> "Surface":
-        """Surface of a build123d ``Face``, cadquery ``Face`` or ``TopoDS_Face``, trimmed to its UV bounds.
+    def from_face(cls, face: Any, unit: Unit | None = None, *, warn_size: bool = True) -> "Surface":
+        """Surface of a build123d ``Face``, cadquery ``Face`` or ``TopoDS_Face``, with the face's trim.
+
+        The surface is the face's underlying surface restricted to the face's UV box (an analytic
+        surface, e.g. a cylinder or a sphere, converted exactly to a rational B-spline with its trim
+        curves); ``boundary`` is the face's trim (:class:`~gscad.surfaces.FaceBoundary`: outer loop =
+        supports, holes = free edges), the default cutting outline of a design read from CAD.
 
         Args:
             face: the face.
-            unit: the length unit of the face's coordinates: 'mm' (the default, the build123d and
-                cadquery convention), 'cm', 'm', 'in', 'ft', or a number of metres per unit. The
-                surface is scaled to metres: its poles are multiplied by the unit's size, weights and
-                knots are kept, so (u, v) are exactly the parameters of the face's surface.
+            unit: the length unit of the face's coordinates: 'mm', 'cm', 'm', 'in', 'ft', or a number
+                of metres per unit. Default (None): 'mm' for a build123d or cadquery Face (their
+                convention), 'm' for a raw ``TopoDS_Face`` (gscad's own geometry, as
+                :meth:`to_topods` gives it). The surface is scaled to metres: its poles are multiplied
+                by the unit's size, weights and knots are kept, so (u, v) are exactly the parameters
+                of the face's surface.
             warn_size: warn when the surface is implausibly small or large (below); a file reader
                 that makes its own check (naming the file and ``units=``) passes False.
 
@@ -135,6 +149,7 @@ class Surface:
         Raises:
             InputError: not a face, or an unknown ``unit`` (the message lists the valid names).
         """
+        unit = input_unit(face, unit)
         scale = unit_scale(unit)
         shape = getattr(face, "wrapped", face)
         if not isinstance(shape, TopoDS_Shape) or shape.IsNull():
@@ -143,13 +158,16 @@ class Surface:
         if shape.ShapeType() != TopAbs_FACE:
             raise InputError(f"from_face takes a face, got a {shape.ShapeType().name}; "
                              "pick one face of the shape first (e.g. shape.faces()[0])")
-        topo_face = _occ.as_face(shape)
+        topo_face = _occ.nurbs_face(_occ.as_face(shape))
         geom = BRep_Tool.Surface_s(topo_face)
         u0, u1, v0, v1 = BRepTools.UVBounds_s(topo_face)
         bspline = _occ.bspline_surface(geom, (u0, u1, v0, v1))  # a copy: scaling it leaves the face alone
         if scale != 1.0:
             bspline.Scale(gp_Pnt(0.0, 0.0, 0.0), scale)
         srf = cls(bspline)
+        from gscad.surfaces.boundary import FaceBoundary
+
+        srf.boundary = FaceBoundary.from_face(topo_face, srf, scale=scale)
         if warn_size:
             check_size(srf.size, unit, "the face")
         return srf
@@ -380,7 +398,7 @@ class Surface:
         """The surface as a build123d Face (untrimmed), in ``unit`` (default 'mm', build123d's convention).
 
         ``unit`` as in :meth:`from_face`: the poles are divided by the unit's size (weights, knots and
-        so (u, v) unchanged), so ``Surface.from_face(srf.to_face(unit), unit)`` is ``srf`` again and
+        so (u, v) unchanged), so ``Surface.from_face(srf.to_face())`` is ``srf`` again and
         ``build123d.export_step(srf.to_face(), path)`` with build123d's default (mm) has the right size.
         """
         import build123d
@@ -407,8 +425,9 @@ class Surface:
     def to_topods(self):
         """The surface as a ``TopoDS_Face`` in metres: the raw OCC handle of gscad's own geometry.
 
-        Unlike :meth:`to_face` there is no unit conversion: OCC shapes handed around inside gscad (and
-        to OCC algorithms) are in metres, as :attr:`occ` is.
+        Unlike :meth:`to_face` there is no unit conversion: raw OCC shapes handed around inside gscad
+        (and to OCC algorithms) are in metres, as :attr:`occ` is, and :meth:`from_face` reads a raw
+        ``TopoDS_Face`` in metres too (``Surface.from_face(srf.to_topods())`` is ``srf``).
         """
         return self._face(1.0)
 
