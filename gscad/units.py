@@ -6,7 +6,14 @@ gscad works in metres inside. What comes in or goes out carries its own unit:
   millimetres unless told otherwise), so ``Surface.from_face``, ``as_cutting`` and every
   ``to_build123d`` / ``to_cadquery`` / ``to_face`` take ``unit="mm"`` by default;
 - files carry their declared unit (STEP, IGES, 3DM); ``units=`` / ``--units`` override it;
-- raw OpenCascade handles (``to_topods()``, ``Surface.occ``) are gscad's own geometry, in metres.
+- raw OpenCascade objects (``TopoDS_Shape``, ``Geom_*``: ``to_topods()``, ``Surface.occ``, a
+  ``TopoDS_Face`` given to ``from_face``) carry no convention of their own: they are gscad's
+  geometry, in metres, both ways.
+
+So ``unit=None`` (the default of the functions that take shapes in) means 'mm' for a build123d or
+cadquery object and 'm' for a raw OCC one (:func:`input_unit`); the functions that give shapes out
+default to ``unit="mm"``. Round trips need no argument: ``Surface.from_face(srf.to_face())`` and
+``Surface.from_face(srf.to_topods())`` are ``srf``.
 
 ``unit`` is a name of :data:`UNITS` ('mm', 'cm', 'm', 'in', 'ft') or a positive float, the number of
 metres per unit (0.001 for millimetres).
@@ -20,7 +27,7 @@ from typing import Any, Union
 
 from gscad.errors import InputError
 
-__all__ = ["UNITS", "Unit", "unit_scale", "unit_name", "check_size", "scale_shape",
+__all__ = ["UNITS", "Unit", "unit_scale", "unit_name", "input_unit", "check_size", "scale_shape", "build123d_unit",
            "PLAUSIBLE_SIZE"]
 
 #: metres per unit, by name
@@ -73,6 +80,23 @@ def unit_name(unit: Any) -> str:
     return f"{scale:g} m per unit"
 
 
+def input_unit(shape: Any, unit: Any = None) -> Any:
+    """The unit a shape given to gscad is read in: ``unit`` when given, else the shape's convention.
+
+    ``unit=None``: 'm' for a raw OCC object (``TopoDS_Shape``, ``Geom_Geometry``: gscad's own
+    geometry, as ``to_topods()`` gives it), 'mm' for anything else (a build123d or cadquery shape,
+    which wraps its ``TopoDS_Shape`` on ``.wrapped``). A given ``unit`` is checked (InputError if bad).
+    """
+    if unit is not None:
+        unit_scale(unit)
+        return unit
+    from OCP.Geom import Geom_Geometry
+    from OCP.Geom2d import Geom2d_Geometry
+    from OCP.TopoDS import TopoDS_Shape
+
+    return "m" if isinstance(shape, (TopoDS_Shape, Geom_Geometry, Geom2d_Geometry)) else "mm"
+
+
 def check_size(size: float, unit: Any, what: str = "the shape", *, hint: str | None = None,
                stacklevel: int = 3) -> None:
     """Warn when ``size`` (m, after conversion from ``unit``) is implausible for a gridshell.
@@ -121,3 +145,19 @@ def scale_shape(shape: Any, factor: float) -> Any:
     trsf.SetScale(gp_Pnt(0.0, 0.0, 0.0), float(factor))
     maker = BRepBuilderAPI_Transform(shape, trsf, True)
     return maker.Shape()
+
+
+def build123d_unit(unit: Any) -> Any:
+    """The ``build123d.Unit`` of ``unit`` (for ``export_step`` / ``export_gltf``): MM, CM, M, IN or FT.
+
+    Raises:
+        InputError: a unit build123d has no name for (a number other than those of :data:`UNITS`).
+    """
+    import build123d as bd
+
+    name = unit_name(unit)
+    members = {"mm": "MM", "cm": "CM", "m": "M", "in": "IN", "ft": "FT"}
+    if name not in members:
+        raise InputError(f"build123d writes files in {', '.join(repr(k) for k in UNITS)} only, not "
+                         f"{name}: give the shape in one of those units")
+    return getattr(bd.Unit, members[name])

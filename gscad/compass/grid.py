@@ -20,6 +20,7 @@ import numpy as np
 
 from gscad._files import write_json
 from gscad.errors import InputError
+from gscad.units import Unit, unit_scale
 
 if TYPE_CHECKING:  # pragma: no cover
     from gscad.compass.guides import GuideCurves
@@ -161,9 +162,9 @@ def _edge(points: np.ndarray, kind: str):
     return bd.Edge.make_spline(pts)
 
 
-def _family_compounds(bars: list, kind: str) -> list:
+def _family_compounds(bars: list, kind: str, scale: float = 1.0) -> list:
     """The bars (with at least two points) as named edges, one build123d Compound per family
-    (labels ``family_0``, ``family_1``)."""
+    (labels ``family_0``, ``family_1``), lengths divided by ``scale`` (metres per unit)."""
     import build123d as bd
 
     fams = []
@@ -172,7 +173,7 @@ def _family_compounds(bars: list, kind: str) -> list:
         for bar in bars:
             if bar.family != fam or len(bar.points) < 2:
                 continue
-            e = _edge(bar.points, kind)
+            e = _edge(np.asarray(bar.points, float) / scale, kind)
             e.label = bar.name
             children.append(e)
         fams.append(bd.Compound(children=children, label=f"family_{fam}"))
@@ -324,11 +325,15 @@ class Grid:
     def load_json(cls, path: str | Path) -> "Grid":
         return cls.from_dict(read_json(path, FORMAT))
 
-    def to_build123d(self, kind: Literal["spline", "polyline"] = "spline"):
-        """The bars as a build123d Compound of named edges (labels ``bar_i012_003``) for ocp_vscode."""
+    def to_build123d(self, kind: Literal["spline", "polyline"] = "spline", unit: Unit = "mm"):
+        """The bars as a build123d Compound of named edges (labels ``bar_i012_003``) for ocp_vscode.
+
+        Drawn in ``unit`` (default 'mm', build123d's convention, so ``build123d.export_step`` with its
+        default unit writes the right size; 'm' for gscad's metres; see :mod:`gscad.units`).
+        """
         import build123d as bd
 
-        return bd.Compound(children=_family_compounds(self.bars(), kind), label="compass_grid")
+        return bd.Compound(children=_family_compounds(self.bars(), kind, unit_scale(unit)), label="compass_grid")
 
     def __repr__(self) -> str:
         return (f"<Grid {self.shape[0]}x{self.shape[1]}, {self.n_nodes} nodes, pitch {self.pitch:g} m, "
@@ -456,12 +461,17 @@ class TrimmedGrid:
     def load_json(cls, path: str | Path) -> "TrimmedGrid":
         return cls.from_dict(read_json(path, TRIMMED_FORMAT))
 
-    def to_build123d(self, kind: Literal["spline", "polyline"] = "polyline"):
-        """Bars as named edges/wires (families as sub-compounds) plus the support points as vertices."""
+    def to_build123d(self, kind: Literal["spline", "polyline"] = "polyline", unit: Unit = "mm"):
+        """Bars as named edges/wires (families as sub-compounds) plus the support points as vertices.
+
+        Drawn in ``unit`` (default 'mm', build123d's convention, so ``build123d.export_step`` with its
+        default unit writes the right size; 'm' for gscad's metres; see :mod:`gscad.units`).
+        """
         import build123d as bd
 
-        fams = _family_compounds(self.bars, kind)
-        verts = [bd.Vertex(*map(float, p)) for p in self.supports]
+        scale = unit_scale(unit)
+        fams = _family_compounds(self.bars, kind, scale)
+        verts = [bd.Vertex(*map(float, np.asarray(p, float) / scale)) for p in self.supports]
         for k, vx in enumerate(verts):
             vx.label = f"support_{k:03d}"
         fams.append(bd.Compound(children=verts, label="supports"))

@@ -2,7 +2,8 @@
 
     fab = fabricate(trimmed, stock=12.0, layer_offset=0.068, bracing="quad-alternate")
     fab.cutting.totals(); fab.flat.plot(); fab.export("out/")
-    show(fab.to_build123d())                       # ocp_vscode
+    show(fab.to_build123d())                       # ocp_vscode (drawn in mm, build123d's convention)
+    build123d.export_step(fab.to_build123d(), "gridshell.step")   # right size with build123d's default unit
 """
 
 from __future__ import annotations

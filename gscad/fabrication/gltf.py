@@ -131,7 +131,7 @@ def _glb(doc: dict, blob: bytes) -> bytes:
 
 def export_gltf(model: Any, path: str | Path, *, bracing: Any = None, section: Any = None, supports: bool = True,
                 layer_offset: float = 0.0, sides: int = 12, mesher: str = "numpy",
-                linear_deflection: float = 0.005, angular_deflection: float = 0.5) -> Path:
+                linear_deflection: float = 0.005, angular_deflection: float = 0.5, unit: Any = "mm") -> Path:
     """Write the erected gridshell as glTF 2.0 (``.glb`` binary or ``.gltf`` JSON), metres, Y up.
 
     Args:
@@ -140,6 +140,8 @@ def export_gltf(model: Any, path: str | Path, *, bracing: Any = None, section: A
         supports: add sphere markers at the supports. sides: vertices around a tube (numpy mesher).
         mesher: "numpy" (light tube meshes) or "occ" (mesh the swept solids; linear_deflection m,
             angular_deflection rad).
+        unit: the unit a build123d Shape given as ``model`` is drawn in (default 'mm', build123d's
+            convention, as ``to_build123d`` gives it); the file is in metres (glTF's unit) whatever it is.
 
     Returns:
         the path written.
@@ -154,7 +156,7 @@ def export_gltf(model: Any, path: str | Path, *, bracing: Any = None, section: A
     section = section if section is not None else Tube(0.0417, 0.0035)
     if mesher == "occ":
         return _export_occ(model, path, bracing, section, supports, layer_offset, linear_deflection,
-                           angular_deflection)
+                           angular_deflection, unit)
     if mesher != "numpy":
         raise InputError(f"mesher {mesher!r} must be 'numpy' or 'occ'")
     lg = as_layered(model, layer_offset)
@@ -176,13 +178,17 @@ def export_gltf(model: Any, path: str | Path, *, bracing: Any = None, section: A
     return _files.write_bytes(path, data)
 
 
-def _export_occ(model, path: Path, bracing, section, supports, layer_offset, lin, ang) -> Path:
+def _export_occ(model, path: Path, bracing, section, supports, layer_offset, lin, ang, unit="mm") -> Path:
     import build123d as bd
 
     from gscad.fabrication.step import to_build123d
+    from gscad.units import build123d_unit, unit_scale
 
-    shape = model if isinstance(model, bd.Shape) else to_build123d(
-        model, bracing=bracing, section=section, supports=supports, layer_offset=layer_offset)
+    if isinstance(model, bd.Shape):  # meshed in its own unit: the deflection (m) is converted to it
+        shape, shape_unit, lin = model, build123d_unit(unit), lin / unit_scale(unit)
+    else:  # built in metres: the deflections (m) and the file need no conversion
+        shape, shape_unit = to_build123d(model, bracing=bracing, section=section, supports=supports,
+                                         layer_offset=layer_offset, unit="m"), bd.Unit.M
     folder = path.parent if str(path.parent) else Path(".")
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -192,7 +198,7 @@ def _export_occ(model, path: Path, bracing, section, supports, layer_offset, lin
     try:
         tmp = Path(tmpdir) / path.name
         with _occ.quiet():
-            ok = bd.export_gltf(shape, str(tmp), unit=bd.Unit.M, binary=path.suffix.lower() == ".glb",
+            ok = bd.export_gltf(shape, str(tmp), unit=shape_unit, binary=path.suffix.lower() == ".glb",
                                 linear_deflection=lin, angular_deflection=ang)
         if not ok or not tmp.exists():
             raise ExportError(f"OpenCascade could not write {path}")

@@ -76,21 +76,23 @@ class Fabrication:
                          + ",".join(f"{x:.4f}" for x in (*p, *a)))
         return "\n".join(lines) + "\n"
 
-    def to_build123d(self, solids: bool = True, flat: bool = False):
+    def to_build123d(self, solids: bool = True, flat: bool = False, unit: Any = "mm"):
         """The erected gridshell (or with ``flat=True`` the flat grid) as a build123d Compound (show it
-        with ocp_vscode, export it with build123d)."""
+        with ocp_vscode, export it with build123d), drawn in ``unit``: 'mm' by default, build123d's
+        convention, so ``build123d.export_step(fab.to_build123d(), path)`` has the right size."""
         from gscad.fabrication.step import flat_to_build123d, to_build123d
 
         if flat:
             return flat_to_build123d(self.flat, layer_offset=self.layered.layer_offset, section=self.section,
-                                     solids=solids)
-        return to_build123d(self.layered, bracing=self.bracing, section=self.section, solids=solids)
+                                     solids=solids, unit=unit)
+        return to_build123d(self.layered, bracing=self.bracing, section=self.section, solids=solids, unit=unit)
 
-    def to_cadquery(self, solids: bool = True):
-        """The erected gridshell as a cadquery Assembly (needs the cadquery extra)."""
+    def to_cadquery(self, solids: bool = True, unit: Any = "mm"):
+        """The erected gridshell as a cadquery Assembly drawn in ``unit`` (default 'mm', cadquery's
+        convention; needs the cadquery extra)."""
         from gscad.fabrication.step import to_cadquery
 
-        return to_cadquery(self.layered, bracing=self.bracing, section=self.section, solids=solids)
+        return to_cadquery(self.layered, bracing=self.bracing, section=self.section, solids=solids, unit=unit)
 
     def export(self, out: str | Path, *, step: bool = True, gltf: bool = True, dxf: bool = True,
                plot: bool = True, progress: Any = None) -> dict[str, Path]:

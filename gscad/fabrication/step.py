@@ -4,7 +4,13 @@ Each bar is a tube solid (the section's annulus swept along the bar's axis on it
 B-spline through the measured axis samples), named after the bar and coloured per family; bracing
 members likewise (group "bracing" for bracing layer 2, "bracing_layer_3" for the b-diagonals of pattern
 "both"); supports are small spheres. ``solids=False`` writes the centre lines only (named
-edges). Models are in metres; STEP files say so (build123d converts on reading, e.g. to mm).
+edges).
+
+Units (see :mod:`gscad.units`): the shapes are built in metres; ``to_build123d``, ``flat_to_build123d``
+and ``to_cadquery`` hand them out in ``unit`` (default 'mm', the build123d/cadquery convention, so
+``build123d.export_step(to_build123d(model), path)`` with build123d's default unit has the right
+size). gscad's own ``export_step`` / ``export_step_flat`` write metres and the file says so (CAD
+programs convert on reading).
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from gscad.errors import ExportError, GeometryError, InputError, MissingExtraErr
 from gscad.fabrication.flat import BRACING_COLOUR, FAMILY_COLOURS, FlatGrid
 from gscad.fabrication.layers import LayeredGrid, layered
 from gscad.materials import Section, Tube
+from gscad.units import Unit, build123d_unit, scale_shape, unit_scale
 
 __all__ = ["bracing_groups", "tube_solid", "centre_line", "to_build123d", "flat_to_build123d", "export_step", "export_step_flat",
            "to_cadquery", "as_layered"]
@@ -165,7 +172,8 @@ def _items(layered_grid: LayeredGrid, bracing: Any, section: Section, solids: bo
 
 
 def to_build123d(model: Any, *, bracing: Any = None, section: Section | None = None, solids: bool = True,
-                 supports: bool = True, layer_offset: float = 0.0, label: str = "gridshell", progress: Any = None):
+                 supports: bool = True, layer_offset: float = 0.0, label: str = "gridshell", progress: Any = None,
+                 unit: Unit = "mm"):
     """The erected gridshell as a build123d Compound tree (for ocp_vscode ``show`` and ``export_step``).
 
     Args:
@@ -175,6 +183,8 @@ def to_build123d(model: Any, *, bracing: Any = None, section: Section | None = N
         solids: tube solids (True) or centre lines only (False).
         supports: add the support markers.
         progress: optional callable(done, total) called after each bar.
+        unit: the unit the shapes are drawn in: 'mm' (default, build123d's convention), 'cm', 'm',
+            'in', 'ft' or metres per unit. Other lengths (layer_offset, section) stay in metres.
 
     Returns:
         build123d Compound ``label`` with children family_0, family_1[, bracing][, supports], each a
@@ -182,18 +192,24 @@ def to_build123d(model: Any, *, bracing: Any = None, section: Section | None = N
     """
     import build123d as bd
 
+    k = 1.0 / unit_scale(unit)
     lg = as_layered(model, layer_offset)
     section = section if section is not None else Tube(0.0417, 0.0035)
     groups = _items(lg, bracing, section, solids, supports, progress)
-    children = [bd.Compound(children=[_labelled(s, n, c) for n, s, c in items], label=g) for g, items in groups]
+    children = [bd.Compound(children=[_labelled(scale_shape(s, k), n, c) for n, s, c in items], label=g)
+                for g, items in groups]
     return bd.Compound(children=children, label=label)
 
 
 def flat_to_build123d(flat: FlatGrid, *, layer_offset: float = 0.0, section: Section | None = None,
-                      solids: bool = True, supports: bool = True, label: str = "flat_grid"):
-    """The flat grid as a build123d Compound: straight tubes on the ground, layer k at z = (k - 1/2) e."""
+                      solids: bool = True, supports: bool = True, label: str = "flat_grid", unit: Unit = "mm"):
+    """The flat grid as a build123d Compound: straight tubes on the ground, layer k at z = (k - 1/2) e.
+
+    Drawn in ``unit`` (default 'mm', build123d's convention; see :func:`to_build123d`).
+    """
     import build123d as bd
 
+    k = 1.0 / unit_scale(unit)
     section = section if section is not None else Tube(0.0417, 0.0035)
     e = float(layer_offset)
     if e < 0:
@@ -210,7 +226,8 @@ def flat_to_build123d(flat: FlatGrid, *, layer_offset: float = 0.0, section: Sec
                  for k, p in enumerate(flat.supports)]
         if solids:
             groups.append(("supports", items))
-    children = [bd.Compound(children=[_labelled(s, n, c) for n, s, c in items], label=g) for g, items in groups]
+    children = [bd.Compound(children=[_labelled(scale_shape(s, k), n, c) for n, s, c in items], label=g)
+                for g, items in groups]
     return bd.Compound(children=children, label=label)
 
 
@@ -229,47 +246,58 @@ def write_with_temp(path: str | Path, writer: Any) -> Path:
 
 
 def export_step(model: Any, path: str | Path, *, bracing: Any = None, section: Section | None = None,
-                solids: bool = True, supports: bool = True, layer_offset: float = 0.0, progress: Any = None) -> Path:
-    """Write the erected gridshell (named, coloured tubes or centre lines) as STEP (AP214, metres).
+                solids: bool = True, supports: bool = True, layer_offset: float = 0.0, progress: Any = None,
+                unit: Unit | None = None) -> Path:
+    """Write the erected gridshell (named, coloured tubes or centre lines) as STEP (AP214).
 
-    See to_build123d for the arguments; a build123d Shape is also accepted as ``model``. Returns the path.
+    See to_build123d for the arguments; a build123d Shape is also accepted as ``model``. ``unit`` is
+    the unit of the file, declared in it (CAD programs convert on reading) and, for a build123d Shape,
+    the unit the shape is drawn in. Default: metres for a LayeredGrid or TrimmedGrid, 'mm' for a
+    build123d Shape (as :func:`to_build123d` gives it). Returns the path.
     """
     import build123d as bd
 
-    shape = model if isinstance(model, bd.Shape) else to_build123d(
-        model, bracing=bracing, section=section, solids=solids, supports=supports, layer_offset=layer_offset,
-        progress=progress)
+    is_shape = isinstance(model, bd.Shape)
+    unit = ("mm" if is_shape else "m") if unit is None else unit
+    file_unit = build123d_unit(unit)  # before building: a unit build123d cannot write fails at once
+    shape = model if is_shape else to_build123d(model, bracing=bracing, section=section, solids=solids,
+                                                supports=supports, layer_offset=layer_offset, progress=progress,
+                                                unit=unit)
 
     def write(tmp: str) -> bool:
         with _occ.quiet():
-            return bd.export_step(shape, tmp, unit=bd.Unit.M)
+            return bd.export_step(shape, tmp, unit=file_unit)
 
     return write_with_temp(path, write)
 
 
 def export_step_flat(flat: FlatGrid, path: str | Path, *, layer_offset: float = 0.0, section: Section | None = None,
                      solids: bool = True) -> Path:
-    """Write the flat grid (straight tubes on the ground, one z per layer) as STEP. Returns the path."""
-    return export_step(flat_to_build123d(flat, layer_offset=layer_offset, section=section, solids=solids), path)
+    """Write the flat grid (straight tubes on the ground, one z per layer) as STEP (metres). Returns the path."""
+    return export_step(flat_to_build123d(flat, layer_offset=layer_offset, section=section, solids=solids, unit="m"),
+                       path, unit="m")
 
 
 def to_cadquery(model: Any, *, bracing: Any = None, section: Section | None = None, solids: bool = True,
-                supports: bool = True, layer_offset: float = 0.0, name: str = "gridshell"):
+                supports: bool = True, layer_offset: float = 0.0, name: str = "gridshell", unit: Unit = "mm"):
     """The erected gridshell as a cadquery Assembly (sub-assemblies per family, named coloured parts).
 
+    Drawn in ``unit`` (default 'mm', cadquery's convention: ``assy.export("g.step")`` with cadquery's
+    default unit has the right size; see :func:`to_build123d`).
     Raises MissingExtraError when cadquery is not installed (it needs OCP 7.9, so not with build123d 0.13).
     """
     try:
         import cadquery as cq
     except ImportError as exc:
         raise MissingExtraError("cadquery", "cadquery", "to_cadquery (a cadquery Assembly)") from exc
+    k = 1.0 / unit_scale(unit)
     lg = as_layered(model, layer_offset)
     section = section if section is not None else Tube(0.0417, 0.0035)
     assy = cq.Assembly(name=name)
     for group, items in _items(lg, bracing, section, solids, supports):
         sub = cq.Assembly(name=group)
         for label, shape, colour in items:
-            sub.add(cq.Shape.cast(shape), name=label, color=cq.Color(*_rgb(colour)))
+            sub.add(cq.Shape.cast(scale_shape(shape, k)), name=label, color=cq.Color(*_rgb(colour)))
         assy.add(sub)
     return assy
 

@@ -89,5 +89,8 @@ def test_to_build123d_named_edges(freeform):
     assert len(edges) == len(bars)
     assert sorted(e.label for e in edges) == sorted(b.name for b in bars)
     by_name = {b.name: b for b in bars}
-    for e in edges:
+    for e in edges:  # drawn in millimetres by default (build123d's convention): 1000 x the metres
+        assert e.length == pytest.approx(1000.0 * by_name[e.label].length, rel=1e-9)
+    in_m = grid.to_build123d(kind="polyline", unit="m")
+    for e in (e for f in in_m.children for e in f.children):
         assert e.length == pytest.approx(by_name[e.label].length, rel=1e-9)

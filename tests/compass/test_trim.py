@@ -92,6 +92,9 @@ def test_round_trip_and_build123d(tmp_path, sphere_cut):
     labels = [c.label for c in comp.children]
     assert labels == ["family_0", "family_1", "supports"]
     assert len(list(comp.children[2].children)) == len(tg.supports)
+    # the supports are drawn in millimetres (build123d's convention): 1000 x their metres
+    drawn = np.array([tuple(v.center()) for v in comp.children[2].children])
+    np.testing.assert_allclose(drawn, 1000.0 * tg.supports, rtol=1e-12, atol=1e-9)
 
 
 def test_trim_by_a_cut_orders_along_its_outline(sphere):

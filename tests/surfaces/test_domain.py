@@ -86,12 +86,16 @@ def test_plane_bad_input():
 
 def test_plane_face_is_on_the_plane_and_faces_the_kept_side():
     p = Plane(point=(1.0, 2.0, 3.0), normal=(0.0, 1.0, 1.0))
-    face = p.to_face(size=4.0, center=(10.0, 0.0, 0.0))
+    face = p.to_face(size=4.0, center=(10.0, 0.0, 0.0), unit="m")
     centre = np.array(tuple(face.center()))
     assert p.signed_distance(centre) == pytest.approx(0.0, abs=1e-12)
     n = np.array(tuple(face.normal_at(face.center())))
     np.testing.assert_allclose(n, p.normal, atol=1e-12)
     assert face.area == pytest.approx(64.0, rel=1e-12)  # square of side 2 * 4 m
+    # by default the face is drawn in millimetres (build123d's convention): same square, x 1000
+    mm = p.to_face(size=4.0, center=(10.0, 0.0, 0.0))
+    np.testing.assert_allclose(np.array(tuple(mm.center())), 1000.0 * centre, rtol=1e-12)
+    assert mm.area == pytest.approx(64.0e6, rel=1e-12)  # (8000 mm)²
 
 
 @settings(max_examples=25, deadline=None)
