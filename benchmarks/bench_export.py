@@ -69,9 +69,9 @@ def main() -> None:
         t3 = time.perf_counter()
         export_step(lg, os.path.join(tmp, "axes.step"), solids=False)
         t4 = time.perf_counter()
-        tree = to_build123d(lg)
+        tree = to_build123d(lg, unit="m")  # metres, as export_step builds it: the sweeps alone
         t5 = time.perf_counter()
-        export_step(tree, os.path.join(tmp, "grid.step"))
+        export_step(tree, os.path.join(tmp, "grid.step"), unit="m")
         t6 = time.perf_counter()
         size = os.path.getsize(os.path.join(tmp, "grid.step"))
     del _occ
