@@ -9,13 +9,15 @@ snow and wind characteristic values as Eurocodes print them).
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union, get_args, get_origin, get_type_hints
+from typing import Any, Callable, ClassVar, Optional, Union, get_args, get_origin, get_type_hints
 
 from gscad.errors import InputError
+from gscad.materials import Material, Tube
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -23,42 +25,188 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 __all__ = [
-    "SurfaceConfig", "DomainConfig", "MeshConfig", "GuidesConfig", "SearchConfig", "SectionConfig",
+    "CutSpec", "BracingPattern", "SurfaceConfig", "DomainConfig", "MeshConfig", "GuidesConfig", "SearchConfig", "SectionConfig",
     "MaterialConfig", "FabricationConfig", "SnowConfig", "WindConfig", "LoadsConfig",
     "AnalysisConfig", "OutputConfig", "DesignConfig", "load_config",
 ]
 
 
+# ------------------------------------------------------------------------------------ typed values
+@dataclass(frozen=True)
+class CutSpec:
+    """How the domain is cut (``domain.cut``), parsed once from its design-file text.
+
+    ``"face"``: the CAD face's own boundary (its trim: outer loop = supports, holes = free edges);
+    ``"z=H"``: the horizontal plane at height H m, keeping what is above; ``"plane:px,py,pz,nx,ny,nz"``:
+    any plane, keeping the side its normal points to.
+
+    Attributes:
+        kind: "face" or "plane".
+        point, normal: (3,) floats of the plane, m and unit-free (None for "face").
+    """
+
+    kind: str
+    point: Optional[tuple] = None
+    normal: Optional[tuple] = None
+
+    @classmethod
+    def parse(cls, text: Any, where: str = "domain.cut") -> "CutSpec":
+        if isinstance(text, CutSpec):
+            return text
+        hint = (f"{where} = {text!r} must read z=HEIGHT (e.g. 'z=0'), plane:px,py,pz,nx,ny,nz or face "
+                "(the CAD face's own boundary)")
+        if not isinstance(text, str):
+            raise InputError(hint)
+        t = text.strip().replace(" ", "").lower()
+        try:
+            if t == "face":
+                return cls("face")
+            if t.startswith("z="):
+                return cls.plane_z(float(t[2:]))
+            if t.startswith("plane:"):
+                vals = [float(x) for x in t[6:].split(",")]
+                if len(vals) == 6 and all(math.isfinite(v) for v in vals) and any(vals[3:]):
+                    return cls("plane", tuple(vals[:3]), tuple(vals[3:]))
+        except ValueError:
+            pass
+        raise InputError(hint)
+
+    @classmethod
+    def plane_z(cls, height: float) -> "CutSpec":
+        if not math.isfinite(height):
+            raise InputError(f"domain.cut height {height!r} m must be finite")
+        return cls("plane", (0.0, 0.0, float(height)), (0.0, 0.0, 1.0))
+
+    @property
+    def is_horizontal(self) -> bool:
+        return self.kind == "plane" and tuple(self.normal) == (0.0, 0.0, 1.0) and self.point[:2] == (0.0, 0.0)
+
+    def cutting(self, boundary: Any = None, source: str = "the surface"):
+        """The cutting object of gscad.surfaces.cut: a Plane, or ``boundary`` (the face's trim) for
+        "face" (InputError when the surface has none)."""
+        if self.kind == "face":
+            if boundary is None:
+                raise InputError(f"domain.cut = 'face', but {source} has no trimmed face boundary: give "
+                                 "domain.cut = 'z=HEIGHT' (or --cut z=HEIGHT), the plane the gridshell stands on")
+            return boundary
+        from gscad.surfaces.cutting import Plane
+
+        if self.is_horizontal:
+            return Plane(z=self.point[2])
+        return Plane(point=self.point, normal=self.normal)
+
+    def __str__(self) -> str:
+        if self.kind == "face":
+            return "face"
+        if self.is_horizontal:
+            return f"z={self.point[2]:g}"
+        return "plane:" + ",".join(f"{v:g}" for v in (*self.point, *self.normal))
+
+
+class BracingPattern(str, enum.Enum):
+    """``fabrication.bracing``: the diagonal members of the cells (see gscad.fabrication.PATTERNS);
+    compares equal to its design-file name."""
+
+    NONE = "none"
+    A = "a"
+    B = "b"
+    BOTH = "both"
+    QUAD_A = "quad-a"
+    QUAD_B = "quad-b"
+    QUAD_X = "quad-x"
+    QUAD_ALTERNATE = "quad-alternate"
+    QUAD_CHECKER = "quad-checker"
+
+    @classmethod
+    def parse(cls, text: Any, where: str = "fabrication.bracing") -> "BracingPattern":
+        if isinstance(text, cls):
+            return text
+        try:
+            return cls(text.strip().lower() if isinstance(text, str) else text)
+        except ValueError:
+            raise InputError(f"{where} = {text!r} must be one of {', '.join(p.value for p in cls)}") from None
+
+    @property
+    def pattern(self) -> Optional[str]:
+        """The pattern name gscad.fabrication.fabricate takes (None for "none")."""
+        return None if self is BracingPattern.NONE else self.value
+
+    def __str__(self) -> str:
+        return self.value
+
+
+def _tube(text: Any, where: str) -> Tube:
+    if isinstance(text, Tube):
+        return text
+    if not isinstance(text, str):
+        raise InputError(f"{where} must be a string DIAMETERxWALL in mm, e.g. '41.7x3.5', got {text!r}")
+    try:
+        return Tube.parse(text)
+    except (InputError, ValueError, TypeError) as exc:
+        raise InputError(f"{where} = {text!r} must read DIAMETERxWALL in mm, e.g. '41.7x3.5' ({exc})") from None
+
+
+def _optional_tube(text: Any, where: str) -> Optional[Tube]:
+    return None if text is None or (isinstance(text, str) and not text.strip()) else _tube(text, where)
+
+
+def tube_text(tube: Optional[Tube]) -> str:
+    """A Tube as the design file writes it, "41.7x3.5" (mm); "" for None."""
+    if tube is None:
+        return ""
+    return f"{round(tube.diameter * 1e3, 9):g}x{round(tube.thickness * 1e3, 9):g}"
+
+
+class _Section:
+    """A table of the design file. Its typed keys (``_parse``: key -> parser(value, 'table.key')) are
+    parsed when set, by the constructor or later in Python: ``cfg.section.tube = "41.7x5"`` stores a Tube."""
+
+    _table: ClassVar[str] = ""
+    _parse: ClassVar[dict] = {}
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        parser = self._parse.get(name)
+        if parser is not None:
+            value = parser(value, f"{self._table}.{name}")
+        object.__setattr__(self, name, value)
+
+
 @dataclass
-class SurfaceConfig:
+class SurfaceConfig(_Section):
     source: str = "demo"  #: "demo" or a path to .step/.stp/.iges/.igs/.brep/.3dm (relative to the file)
     face: Union[int, str, None] = None  #: which face when the file holds several (index or name)
+    units: Optional[str] = None  #: length unit of the file ("mm", "m", ...; default: the file's own)
     fair: bool = False  #: smooth curvature concentrations before meshing (Eq. 2)
 
 
 @dataclass
-class DomainConfig:
+class DomainConfig(_Section):
+    _table: ClassVar[str] = "domain"
+    _parse: ClassVar[dict] = {"cut": lambda v, w: None if v is None else CutSpec.parse(v, w)}
+
     extend: float = 2.0  #: m the target surface is extended by on every side to make the domain
-    cut: str = "z=0"  #: cutting plane, "z=H" (horizontal, keeps what is above)
+    #: the cutting outline: "face" (the CAD face's own boundary), "z=H" (horizontal plane, keeps what is
+    #: above) or "plane:px,py,pz,nx,ny,nz"; unset: "face" for a file, "z=0" for the demo (DesignConfig.cutting)
+    cut: Optional[CutSpec] = None
 
 
 @dataclass
-class MeshConfig:
+class MeshConfig(_Section):
     pitch: float = 1.0  #: m between connectors along every bar
     shear_limit_deg: float = 70.0  #: largest shear angle (change of the 90° bar angle) before the net locks, degrees
 
 
 @dataclass
-class GuidesConfig:
+class GuidesConfig(_Section):
     mode: str = "search"  #: "search" (find them) or "given" (use the values below)
-    kind: str = "geodesic"  #: "geodesic", "planar" or "iso"
+    kind: str = "geodesic"  #: "geodesic", "planar", "vertical" (planes through the z axis) or "iso"
     origin: list = field(default_factory=lambda: [0.5, 0.5])  #: crossing point O, domain (u, v) normalised to [0, 1]
     angle_deg: float = 0.0  #: direction of the first guide from the u direction, degrees
     crossing_deg: float = 90.0  #: angle between the two guides at O, degrees
 
 
 @dataclass
-class SearchConfig:
+class SearchConfig(_Section):
     trials: int = 200
     workers: int = 2
     seed: int = 0
@@ -68,13 +216,22 @@ class SearchConfig:
 
 
 @dataclass
-class SectionConfig:
-    tube: str = "41.7x3.5"  #: mm, outer diameter x wall
-    bracing: str = ""  #: mm, tube of the bracing layer ("" = the same as ``tube``)
+class SectionConfig(_Section):
+    _table: ClassVar[str] = "section"
+    _parse: ClassVar[dict] = {"tube": _tube, "bracing": _optional_tube}
+
+    tube: Tube = field(default_factory=lambda: Tube.parse("41.7x3.5"))  #: "DxT", mm, outer diameter x wall
+    bracing: Optional[Tube] = None  #: "DxT", mm, tube of the bracing layer ("" = the same as ``tube``)
+
+
+_MATERIALS = ("gfrp", "timber", "custom")
 
 
 @dataclass
-class MaterialConfig:
+class MaterialConfig(_Section):
+    """``name`` "gfrp" or "timber" (the values below are then those of Material.gfrp() / .timber()), or
+    "custom" with the values below. ``material`` is the Material they make (built when a key is set)."""
+
     name: str = "gfrp"  #: "gfrp", "timber", or "custom" with the values below
     E: float = 25e9
     G: float = 3.5e9
@@ -82,33 +239,58 @@ class MaterialConfig:
     strength: float = 400e6
     gamma_long: float = 3.0
     gamma_short: float = 2.0
+    material: Material = field(init=False, repr=False, compare=False, metadata={"internal": True})
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        if name != "material" and "gamma_short" in self.__dict__:
+            object.__setattr__(self, "material", self._make())
+
+    def _make(self) -> Material:
+        if self.name not in _MATERIALS:
+            raise InputError(f"material.name = {self.name!r} must be one of {', '.join(_MATERIALS)}")
+        if self.name == "gfrp":
+            return Material.gfrp()
+        if self.name == "timber":
+            return Material.timber()
+        try:
+            return Material("custom", E=self.E, G=self.G, density=self.density, strength=self.strength,
+                            gamma_long=self.gamma_long, gamma_short=self.gamma_short)
+        except InputError as exc:
+            raise InputError(f"[material] (custom): {exc}") from None
 
 
 @dataclass
-class FabricationConfig:
+class FabricationConfig(_Section):
+    _table: ClassVar[str] = "fabrication"
+    _parse: ClassVar[dict] = {"bracing": BracingPattern.parse}
+
     stock: float = 12.0  #: m, longest tube that can be bought/shipped
     layer_offset: float = 0.068  #: m between the axes of the two tube layers
-    bracing: str = "quad-alternate"  #: a, b, both, quad-a, quad-b, quad-x, quad-alternate, quad-checker or none
+    #: a, b, both, quad-a, quad-b, quad-x, quad-alternate, quad-checker or none
+    bracing: BracingPattern = BracingPattern.QUAD_ALTERNATE
     #: with a bracing pattern, also brace the cut cells along the support outline (members from the last grid
     #: nodes to the anchors); they are built (cutting list, drawings) and the structural model has them
     outline_bracing: bool = True
+    clearance: float = 0.25  #: m, least distance from a sleeve to a connector
+    ends: str = "normal"  #: layer tube ends at supports: "normal" (moved along the normal) or "cutting" (to the cut)
 
 
 @dataclass
-class SnowConfig:
+class SnowConfig(_Section):
     sk: float = 0.45  #: kN/m², characteristic ground snow load
     exposure: float = 1.0  #: Ce
     thermal: float = 1.0  #: Ct
 
 
 @dataclass
-class WindConfig:
+class WindConfig(_Section):
     vb: float = 26.0  #: m/s, basic wind velocity
     terrain: str = "III"  #: terrain category 0, I, II, III or IV
 
 
 @dataclass
-class LoadsConfig:
+class LoadsConfig(_Section):
     cladding: float = 1.0  #: kg/m² of membrane or cladding carried by the grid
     connector_mass: float = 1.16  #: kg per connector (scaffold swivel coupler)
     snow: Union[SnowConfig, None] = field(default_factory=SnowConfig)
@@ -116,23 +298,33 @@ class LoadsConfig:
 
 
 @dataclass
-class AnalysisConfig:
+class AnalysisConfig(_Section):
     run: bool = True  #: erect the grid and check it under load
-    deflection_limit: float = 200.0  #: span / this
+    deflection_limit: float = 200.0  #: span / this (span: the largest plan distance between two supports)
     buckling_min: float = 3.0  #: smallest acceptable critical load factor
+    buckling: bool = True  #: compute the linear buckling factor of every ULS combination
     snap: float = 0.2  #: cut end stubs shorter than this fraction of the pitch are dropped (anchor at the last crossing)
+    supports: str = "pinned"  #: anchors "pinned" or "clamped"
+    subdivide: int = 1  #: finite elements per grid segment
+    prune: bool = True  #: drop the dangling parts (bar ends beyond their last crossing, corner knees)
     #: factors of the governing buckling combination solved geometrically nonlinearly (report only; [] = none)
     nonlinear_factors: list = field(default_factory=lambda: [1.0, 1.5])
 
 
 @dataclass
-class OutputConfig:
+class OutputConfig(_Section):
     dir: str = "gscad-out"
 
 
 @dataclass
 class DesignConfig:
-    """The whole design. ``DesignConfig.from_toml(path)`` or build it in Python."""
+    """The whole design. ``DesignConfig.from_toml(path)`` or build it in Python.
+
+    The typed keys are parsed once, when set: ``section.tube`` and ``section.bracing`` are Tubes (None:
+    the bars' tube), ``material.material`` the Material, ``domain.cut`` a CutSpec (None: by the source,
+    see :attr:`cutting`), ``fabrication.bracing`` a BracingPattern. ``to_dict()`` writes them back as
+    the design file spells them.
+    """
 
     surface: SurfaceConfig = field(default_factory=SurfaceConfig)
     domain: DomainConfig = field(default_factory=DomainConfig)
@@ -149,6 +341,28 @@ class DesignConfig:
 
     def __post_init__(self) -> None:
         _check_values(self)
+
+    def check(self) -> "DesignConfig":
+        """Check every value again (after changes made in Python); returns self."""
+        _check_values(self)
+        return self
+
+    @property
+    def cutting(self) -> CutSpec:
+        """``domain.cut``, or when unset the source's default: "face" for a file, "z=0" for the demo."""
+        if self.domain.cut is not None:
+            return self.domain.cut
+        return CutSpec.plane_z(0.0) if self.surface.source == "demo" else CutSpec("face")
+
+    @property
+    def tube(self) -> Tube:
+        """The bars' tube (``section.tube``)."""
+        return self.section.tube
+
+    @property
+    def brace_tube(self) -> Optional[Tube]:
+        """The bracing's tube (``section.bracing``; None: the bars')."""
+        return self.section.bracing
 
     @classmethod
     def from_dict(cls, data: dict, base_dir: str | Path = ".") -> "DesignConfig":
@@ -168,9 +382,8 @@ class DesignConfig:
         return cls.from_dict(data, base_dir=path.parent)
 
     def to_dict(self) -> dict:
-        out = dataclasses.asdict(self)
-        out.pop("base_dir")
-        return out
+        """The design file's tables and keys, as it spells them (unset keys left out)."""
+        return _plain(self)
 
     def resolve(self, relative: str) -> Path:
         """A path of the design file, relative to the file's folder."""
@@ -182,6 +395,29 @@ def load_config(path: str | Path) -> DesignConfig:
     return DesignConfig.from_toml(path)
 
 
+def _plain(obj: Any) -> Any:
+    """A config dataclass as design-file data: tables as dicts, typed values as their text."""
+    if isinstance(obj, Tube):
+        return tube_text(obj)
+    if isinstance(obj, (CutSpec, BracingPattern)):
+        return str(obj)
+    if dataclasses.is_dataclass(obj):
+        out = {}
+        for f in dataclasses.fields(obj):
+            if f.metadata.get("internal"):
+                continue
+            value = getattr(obj, f.name)
+            if value is None and f.name in ("cut", "units", "face"):
+                continue  # unset: TOML has no null
+            if value is None and f.name == "bracing":
+                value = ""
+            out[f.name] = _plain(value)
+        return out
+    if isinstance(obj, list):
+        return [_plain(v) for v in obj]
+    return obj
+
+
 # ------------------------------------------------------------------------------------ checking
 def _describe(tp: Any) -> str:
     args = [a for a in get_args(tp) if a is not type(None)]
@@ -191,6 +427,8 @@ def _describe(tp: Any) -> str:
 
 
 def _coerce(value: Any, tp: Any, where: str) -> Any:
+    if tp in (Tube, CutSpec, BracingPattern):  # parsed by their table (_Section._parse)
+        return value
     origin = get_origin(tp)
     if origin is Union:
         if value is None and type(None) in get_args(tp):
@@ -262,7 +500,7 @@ def _check_values(cfg: DesignConfig) -> None:
     if not 0 < cfg.mesh.shear_limit_deg < 90:
         raise InputError(f"mesh.shear_limit_deg = {cfg.mesh.shear_limit_deg:g} must be between 0 and 90")
     _one_of("guides.mode", cfg.guides.mode, ("search", "given"))
-    _one_of("guides.kind", cfg.guides.kind, ("geodesic", "planar", "iso"))
+    _one_of("guides.kind", cfg.guides.kind, ("geodesic", "planar", "vertical", "iso"))
     if len(cfg.guides.origin) != 2 or not all(isinstance(x, (int, float)) and 0 <= x <= 1
                                               for x in cfg.guides.origin):
         raise InputError(f"guides.origin = {cfg.guides.origin!r} must be two numbers in [0, 1] "
@@ -277,10 +515,14 @@ def _check_values(cfg: DesignConfig) -> None:
         raise InputError(f"search.coverage = {cfg.search.coverage:g} must be in (0, 1]")
     _one_of("search.objective", cfg.search.objective,
             ("max_utilisation", "total_length", "bar_count", "connector_count"))
-    _one_of("material.name", cfg.material.name, ("gfrp", "timber", "custom"))
+    _one_of("material.name", cfg.material.name, _MATERIALS)
     _positive("fabrication.stock", cfg.fabrication.stock)
-    _one_of("fabrication.bracing", cfg.fabrication.bracing,
-            ("none", "a", "b", "both", "quad-a", "quad-b", "quad-x", "quad-alternate", "quad-checker"))
+    if not (math.isfinite(cfg.fabrication.clearance) and cfg.fabrication.clearance >= 0):
+        raise InputError(f"fabrication.clearance = {cfg.fabrication.clearance:g} m must be >= 0")
+    _one_of("fabrication.ends", cfg.fabrication.ends, ("normal", "cutting"))
+    _one_of("analysis.supports", cfg.analysis.supports, ("pinned", "clamped"))
+    if cfg.analysis.subdivide < 1:
+        raise InputError(f"analysis.subdivide = {cfg.analysis.subdivide} must be >= 1 (elements per grid segment)")
     if cfg.fabrication.layer_offset < 0:
         raise InputError(f"fabrication.layer_offset = {cfg.fabrication.layer_offset:g} m must be >= 0")
     if cfg.loads.cladding < 0 or cfg.loads.connector_mass < 0:
@@ -297,18 +539,3 @@ def _check_values(cfg: DesignConfig) -> None:
         raise InputError(f"analysis.nonlinear_factors = {cfg.analysis.nonlinear_factors!r} must be a list of numbers > 0")
     if not 0 <= cfg.analysis.snap < 1:
         raise InputError(f"analysis.snap = {cfg.analysis.snap:g} must be in [0, 1) (a fraction of the pitch)")
-    for where, text in (("section.tube", cfg.section.tube), ("section.bracing", cfg.section.bracing)):
-        if where == "section.bracing" and not text:
-            continue
-        try:
-            from gscad.materials import Tube
-
-            Tube.parse(text)
-        except (ValueError, TypeError) as exc:
-            raise InputError(f"{where} = {text!r} must read DIAMETERxWALL in mm, e.g. '41.7x3.5' ({exc})") from None
-    if not cfg.domain.cut.replace(" ", "").startswith("z="):
-        raise InputError(f"domain.cut = {cfg.domain.cut!r} must read z=HEIGHT, e.g. 'z=0'")
-    try:
-        float(cfg.domain.cut.replace(" ", "")[2:])
-    except ValueError:
-        raise InputError(f"domain.cut = {cfg.domain.cut!r} must read z=HEIGHT, e.g. 'z=0'") from None

@@ -20,8 +20,9 @@ from gscad.report import Report, Row
 
 if TYPE_CHECKING:  # pragma: no cover
     from gscad.pipeline import Design
+    from gscad.stages import AnalysisResult
 
-__all__ = ["write_outputs", "build_report", "failing_checks"]
+__all__ = ["write_outputs", "write_analysis", "build_report", "failing_checks"]
 
 
 def _finite(x):
@@ -56,25 +57,16 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
 
         design.search.table_csv(mesh / "search_trials.csv")
         put("mesh/search_trials.csv", mesh / "search_trials.csv")
-        marks = structural_marks(getattr(design, "structural_choice", None))
+        marks = structural_marks(design.structural_choice)
         put("mesh/search_trials.png", save_figure(plot_trials(design.search, **marks), mesh / "search_trials.png"))
         put("mesh/search.json", design.search.save_json(mesh / "search.json"))
 
     for name, path in design.fabrication.export(fab).items():
         put(f"fabrication/{name}", path)
 
-    if hasattr(design, "model"):
-        from gscad.analysis import gsa
-
-        ana.mkdir(parents=True, exist_ok=True)
-        put("analysis/model.json", design.model.save(ana / "model.json"))
-        put("analysis/erected.json", write_json(ana / "erected.json", design.erected.to_dict()))
-        put("analysis/loads.json", write_json(ana / "loads.json", design.loads.to_dict()))
-        put("analysis/stress.png", save_figure(design.erected.figure(), ana / "stress.png"))
-        if design.checks is not None:
-            put("analysis/checks.json", write_json(ana / "checks.json", design.checks.to_dict()))
-        put("analysis/model.gwa", gsa.write(design.model, ana / "model.gwa", erected=design.erected,
-                                            loads=design.loads))
+    if design.analysis_result is not None:
+        for name, path in write_analysis(design.analysis_result, ana).items():
+            put(f"analysis/{name}", path)
 
     summary = {k: _finite(v) for k, v in design.summary().items()}
     put("summary.json", write_json(out / "summary.json", summary, indent=2))
@@ -85,10 +77,28 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
     return files
 
 
+def write_analysis(result: "AnalysisResult", folder: Path, gwa: Path | None = None) -> dict[str, Path]:
+    """The files of an analysis (``gscad run``'s analysis/ folder, ``gscad analyse --out``): model.json,
+    erected.json, loads.json, stress.png, checks.json (when the erection converged) and the GSA file
+    (``gwa``, default folder/model.gwa). Returns {name: path}."""
+    from gscad.analysis import gsa
+
+    folder.mkdir(parents=True, exist_ok=True)
+    gwa = folder / "model.gwa" if gwa is None else gwa
+    files = {"model.json": result.model.save(folder / "model.json"),
+             "erected.json": write_json(folder / "erected.json", result.erected.to_dict()),
+             "loads.json": write_json(folder / "loads.json", result.loads.to_dict()),
+             "stress.png": save_figure(result.erected.figure(), folder / "stress.png")}
+    if result.checks is not None:
+        files["checks.json"] = write_json(folder / "checks.json", result.checks.to_dict())
+    files["model.gwa"] = gsa.write(result.model, gwa, erected=result.erected, loads=result.loads)
+    return files
+
+
 def failing_checks(design: "Design") -> list[tuple[str, str]]:
     """(check, explanation in plain words) for every structural check that fails; empty if all pass."""
     out: list[tuple[str, str]] = []
-    e = getattr(design, "erected", None)
+    e = design.erected
     if e is None:
         return out
     mat, sec = design.material, design.section
@@ -155,7 +165,7 @@ def build_report(design: "Design", files: dict[str, Path]) -> Report:
                 _verdict(m.get("max_utilisation", 2.0) <= 1.0))]
     if design.search is not None:
         mesh.append(Row("guide search", f"{design.search.nfev} trials, {design.search.n_feasible} feasible"))
-    choice = getattr(design, "structural_choice", None)
+    choice = design.structural_choice
     if choice:
         k = choice[0]
         mesh.append(Row("guides chosen by the structural checks",
@@ -172,12 +182,13 @@ def build_report(design: "Design", files: dict[str, Path]) -> Report:
         offs = ", ".join(f"layer {k} at {1e3 * v:.0f} mm" for k, v in br.info.get("layer_offsets", {}).items())
         fab.append(Row(f"bracing ({br.pattern})", f"{len(br.members)} members ({n_o} along the outline), "
                        f"{br.total_length:.1f} m; {offs} along the normal"))
-        missing = getattr(design, "braces_not_analysed", None)
-        if missing is not None and hasattr(design, "model"):
+        an = design.analysis_result
+        if an is not None:
+            missing = an.braces_not_analysed
             fab.append(Row("bracing members in the structural model", f"{len(br.members) - len(missing)} of "
-                           f"{len(br.members)}", _verdict(not missing and not getattr(design, "unbraced", []))))
+                           f"{len(br.members)}", _verdict(not missing and not an.unbraced)))
     sections = [("Shape", shape), ("Compass net", mesh), ("Fabrication", fab)]
-    if hasattr(design, "erected"):
+    if design.analysis_result is not None:
         e = design.erected
         allow_long = design.material.allowable("long")
         ana = [Row("erection (dynamic relaxation)", "converged" if e.converged else "NOT converged",
@@ -203,7 +214,7 @@ def build_report(design: "Design", files: dict[str, Path]) -> Report:
             g = ch.governing()
             ana.append(Row("governing combination stress", f"{g.max_stress / 1e6:.0f} MPa ({g.name})",
                            _verdict(ch.stress_ok)))
-            for row in getattr(design, "nonlinear", []) or []:
+            for row in design.nonlinear:
                 value = (f"{row['max_displacement'] * 1e3:.0f} mm (linear {row['linear_displacement'] * 1e3:.0f} mm)"
                          if row["converged"] else "no equilibrium found")
                 ana.append(Row(f"nonlinear response, {row['factor']:g} x {row['combination']}", value))

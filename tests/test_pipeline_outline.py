@@ -157,7 +157,7 @@ def test_nonlinear_path_is_linear_for_small_factors():
     ch = check(m, er, loads, deflection_limit=1.0)
     design = SimpleNamespace(checks=ch, erected=er, loads=loads, model=m,
                              config=SimpleNamespace(analysis=SimpleNamespace(nonlinear_factors=[0.01, 0.02])))
-    a, b = nonlinear_path(design)
+    a, b = nonlinear_path(design, design.config.analysis.nonlinear_factors)
     assert a["combination"] == "ULS S" and a["converged"] and b["converged"]
     assert b["linear_displacement"] == pytest.approx(2 * a["linear_displacement"], rel=1e-12)
     assert a["max_displacement"] == pytest.approx(a["linear_displacement"], rel=0.1)

@@ -1,134 +1,189 @@
-"""``gscad analyse GRID.json``: erection by dynamic relaxation, Eurocode loads, checks, GSA file."""
+"""``gscad analyse GRID.json``: erection by dynamic relaxation, Eurocode loads, checks, GSA file.
+
+The ``analyse`` stage of ``gscad run`` (gscad.stages.analyse) with the design file's defaults. What is
+analysed is what is built: the bracing, connector masses and layer offset are those of the
+fabrication folder ``--fabrication DIR`` (written by ``gscad fabricate`` or the fabrication/ folder of
+``gscad run``), or without it those the ``fabricate`` stage makes of the grid with the same options.
+"""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Optional
 
 import typer
 
+from gscad.cli._options import CONFIG_OPTION, apply, floats, help_for, load_config, pairs
 from gscad.errors import InputError
 
-
-def _pairs(text: str | None, what: str) -> dict[str, str]:
-    if not text:
-        return {}
-    out = {}
-    for item in text.split(","):
-        if "=" not in item:
-            raise InputError(f"--{what} {text!r} must read key=value[,key=value], e.g. sk=0.45")
-        k, v = item.split("=", 1)
-        out[k.strip().lower()] = v.strip()
-    return out
+_BUILT = ("--bracing", "--outline-bracing", "--layer-offset", "--connector-mass")
 
 
-def _float(d: dict, key: str, what: str) -> float:
+def _snow(text: str, current):
+    from gscad.config import SnowConfig
+
+    if text.strip().lower() == "none":
+        return None
+    d = pairs(text, "--snow")
+    base = current if current is not None else SnowConfig()
     try:
-        return float(d[key])
-    except KeyError:
-        raise InputError(f"--{what} needs {key}=VALUE") from None
+        return SnowConfig(**{"sk": base.sk, "exposure": base.exposure, "thermal": base.thermal,
+                             **{k: float(v) for k, v in d.items()}})
+    except TypeError:
+        raise InputError(f"--snow {text!r}: keys are sk (kN/m²), exposure, thermal") from None
     except ValueError:
-        raise InputError(f"--{what}: {key}={d[key]!r} is not a number") from None
+        raise InputError(f"--snow {text!r}: values must be numbers") from None
+
+
+def _wind(text: str, current):
+    from gscad.config import WindConfig
+
+    if text.strip().lower() == "none":
+        return None
+    d = pairs(text, "--wind")
+    base = current if current is not None else WindConfig()
+    if set(d) - {"vb", "terrain"}:
+        raise InputError(f"--wind {text!r}: keys are vb (m/s) and terrain (0, I, II, III, IV)")
+    try:
+        vb = float(d["vb"]) if "vb" in d else base.vb
+    except ValueError:
+        raise InputError(f"--wind: vb={d['vb']!r} is not a number") from None
+    return WindConfig(vb=vb, terrain=d.get("terrain", base.terrain).upper())
 
 
 def register(app: typer.Typer) -> None:
     @app.command("analyse")
     def analyse(
-        grid: Path = typer.Argument(..., help="TrimmedGrid JSON written by 'gscad mesh ... --cut'."),
+        grid: Path = typer.Argument(..., help="Trimmed grid JSON (mesh/grid.json of 'gscad run', 'gscad mesh --out')."),
         out: Path = typer.Option(..., "--out", help="Folder for model.json, erected.json, checks.json, figures."),
-        tube: str = typer.Option("41.7x3.5", "--tube", help="Tube DIAMETERxWALL, mm."),
-        snow: str = typer.Option(None, "--snow", help="Snow: sk=kN/m² (EN 1991-1-3), e.g. sk=0.45."),
-        wind: str = typer.Option(None, "--wind", help="Wind: vb=m/s,terrain=0|I|II|III|IV (EN 1991-1-4)."),
-        gwa: Path = typer.Option(None, "--gwa", help="Also write the erected model as a GSA .gwa file."),
-        bracing: str = typer.Option("none", "--bracing", help="'none' or 'diagonals' (one diagonal per cell)."),
-        eccentricity: float = typer.Option(0.0, "--eccentricity", help="Layer axis distance at couplers, m."),
-        subdivide: int = typer.Option(1, "--subdivide", help="Elements per grid segment."),
-        connector: float = typer.Option(1.16, "--connector-mass", help="kg per coupler."),
-        cladding: float = typer.Option(1.0, "--cladding", help="Cladding, kg/m²."),
-        buckling: bool = typer.Option(True, "--buckling/--no-buckling", help="Linear buckling per ULS combination."),
-        supports: str = typer.Option("pinned", "--supports", help="Anchor kind: 'pinned' or 'clamped'."),
-        prune: bool = typer.Option(True, "--prune/--no-prune",
-                                   help="Drop bar ends beyond their last crossing/support (free cantilevers)."),
+        config: Optional[Path] = CONFIG_OPTION(),
+        fabrication: Optional[Path] = typer.Option(
+            None, "--fabrication", help="Fabrication folder (of 'gscad fabricate' or 'gscad run'): analyse its "
+                                        "bracing members, connector mass and layer offset."),
+        tube: Optional[str] = typer.Option(None, "--tube", help=help_for("Tube DIAMETERxWALL, mm.", "section.tube")),
+        bracing_tube: Optional[str] = typer.Option(None, "--bracing-tube", help=help_for(
+            "Tube of the bracing members, mm ('' = the bars' tube).", "section.bracing")),
+        material: Optional[str] = typer.Option(None, "--material", help=help_for(
+            "Tube material: gfrp or timber (custom: in the design file).", "material.name")),
+        bracing: Optional[str] = typer.Option(None, "--bracing", help=help_for(
+            "Bracing pattern (without --fabrication): none, a, b, both, quad-a, quad-b, quad-x, quad-alternate, "
+            "quad-checker.", "fabrication.bracing")),
+        outline_bracing: Optional[bool] = typer.Option(None, "--outline-bracing/--no-outline-bracing", help=help_for(
+            "Brace the cut cells along the outline (without --fabrication).", "fabrication.outline_bracing")),
+        layer_offset: Optional[float] = typer.Option(None, "--layer-offset", "--eccentricity", help=help_for(
+            "Layer axis distance at the couplers, m (without --fabrication).", "fabrication.layer_offset")),
+        connector_mass: Optional[float] = typer.Option(None, "--connector-mass", help=help_for(
+            "kg per coupler (without --fabrication).", "loads.connector_mass")),
+        cladding: Optional[float] = typer.Option(None, "--cladding", help=help_for("Cladding, kg/m².", "loads.cladding")),
+        snow: Optional[str] = typer.Option(None, "--snow", help="Snow (EN 1991-1-3): sk=kN/m²[,exposure=,thermal=] "
+                                                                 "or none [design file: loads.snow; default sk=0.45]."),
+        wind: Optional[str] = typer.Option(None, "--wind", help="Wind (EN 1991-1-4): vb=m/s[,terrain=0|I|II|III|IV] "
+                                                                 "or none [design file: loads.wind; default vb=26, "
+                                                                 "terrain=III]."),
+        deflection_limit: Optional[float] = typer.Option(None, "--deflection-limit", help=help_for(
+            "SLS deflection limit span / this (span: largest distance between two supports).",
+            "analysis.deflection_limit")),
+        buckling_min: Optional[float] = typer.Option(None, "--buckling-min", help=help_for(
+            "Smallest acceptable buckling factor.", "analysis.buckling_min")),
+        buckling: Optional[bool] = typer.Option(None, "--buckling/--no-buckling", help=help_for(
+            "Linear buckling per ULS combination.", "analysis.buckling")),
+        snap: Optional[float] = typer.Option(None, "--snap", help=help_for(
+            "Support stubs shorter than this fraction of the pitch are anchored at their last node.", "analysis.snap")),
+        supports: Optional[str] = typer.Option(None, "--supports", help=help_for(
+            "Anchor kind: pinned or clamped.", "analysis.supports")),
+        subdivide: Optional[int] = typer.Option(None, "--subdivide", help=help_for(
+            "Elements per grid segment.", "analysis.subdivide")),
+        prune: Optional[bool] = typer.Option(None, "--prune/--no-prune", help=help_for(
+            "Drop bar ends beyond their last crossing/support (free cantilevers) and corner knees.", "analysis.prune")),
+        nonlinear: Optional[str] = typer.Option(None, "--nonlinear-factors", help=help_for(
+            "Factors of the governing buckling combination solved nonlinearly, e.g. 1,1.5, or none.",
+            "analysis.nonlinear_factors")),
+        gwa: Optional[Path] = typer.Option(None, "--gwa", help="GSA .gwa file of the erected model [default OUT/model.gwa]."),
     ) -> None:
         """Erect the grid (dynamic relaxation), load it (Eurocodes) and check stress, deflection, buckling."""
-        from gscad.analysis import checks as ck
-        from gscad.analysis import gsa
-        from gscad.analysis.loads import eurocode_loads
-        from gscad.analysis.model import StructuralModel, write_json_atomic
-        from gscad.analysis.relax import relax
+        from gscad import stages
         from gscad.compass.grid import TrimmedGrid
-        from gscad.materials import Material, Tube
+        from gscad.pipeline_outputs import write_analysis
 
+        cfg = load_config(config)
+        if snow is not None:
+            cfg.loads.snow = _snow(snow, cfg.loads.snow)
+        if wind is not None:
+            cfg.loads.wind = _wind(wind, cfg.loads.wind)
+        factors = None
+        if nonlinear is not None:
+            factors = [] if nonlinear.strip().lower() == "none" else floats(nonlinear, "--nonlinear-factors")
+        built_options = {"fabrication.bracing": ("--bracing", bracing),
+                         "fabrication.outline_bracing": ("--outline-bracing", outline_bracing),
+                         "fabrication.layer_offset": ("--layer-offset", layer_offset),
+                         "loads.connector_mass": ("--connector-mass", connector_mass)}
+        if fabrication is not None:
+            given = [opt for opt, v in built_options.values() if v is not None]
+            if given:
+                raise InputError(f"{given[0]} comes from the fabrication folder {fabrication}: leave it out, "
+                                 "or analyse without --fabrication")
+        cfg = apply(cfg, {
+            **built_options, "section.tube": ("--tube", tube), "section.bracing": ("--bracing-tube", bracing_tube),
+            "material.name": ("--material", material), "loads.cladding": ("--cladding", cladding),
+            "analysis.deflection_limit": ("--deflection-limit", deflection_limit),
+            "analysis.buckling_min": ("--buckling-min", buckling_min), "analysis.buckling": ("--buckling", buckling),
+            "analysis.snap": ("--snap", snap), "analysis.supports": ("--supports", supports),
+            "analysis.subdivide": ("--subdivide", subdivide), "analysis.prune": ("--prune", prune),
+            "analysis.nonlinear_factors": ("--nonlinear-factors", factors)})
         if not grid.exists():
             raise InputError(f"grid file {grid} does not exist")
         trimmed = TrimmedGrid.load_json(grid)
-        section = Tube.parse(tube)
-        material = Material.gfrp()
-        sn = _pairs(snow, "snow")
-        wd = _pairs(wind, "wind")
-        sk = _float(sn, "sk", "snow") * 1e3 if sn else None
-        vb = _float(wd, "vb", "wind") if wd else None
-        terrain = wd.get("terrain", "III") if wd else "III"
-        if bracing not in ("none", "diagonals"):
-            raise InputError(f"--bracing {bracing!r} must be 'none' or 'diagonals'")
-        if supports not in ("pinned", "clamped"):
-            raise InputError(f"--supports {supports!r} must be 'pinned' or 'clamped'")
-        base = StructuralModel.from_grid(trimmed, section, material, eccentricity=eccentricity, subdivide=subdivide)
-        braces = None
-        if bracing == "diagonals":
-            braces = [base.nodes[[p[0], p[2]]] for p in base.panels if p[2] != p[3]]  # quads, not cut cells
-        model = StructuralModel.from_grid(trimmed, section, material, bracing=braces, eccentricity=eccentricity,
-                                          subdivide=subdivide, support_kind=supports)
-        if prune:
-            n0 = model.n_elements
-            model = model.pruned()
-            if model.n_elements < n0:
-                typer.echo(f"pruned {n0 - model.n_elements} dangling elements (free bar ends)")
-        out.mkdir(parents=True, exist_ok=True)
-        erected = relax(model, self_weight=True)
-        loads = eurocode_loads(model, sk=sk, vb=vb, terrain=terrain, connector_mass=connector, cladding=cladding,
-                               nodes=erected.nodes)
-        model.save(out / "model.json")
-        write_json_atomic(out / "erected.json", erected.to_dict())
+        built = (stages.FabricationResult.load(fabrication) if fabrication is not None
+                 else stages.fabricate(cfg, trimmed))
+        result = stages.analyse(cfg, trimmed, built)
+        model, erected, material_ = result.model, result.erected, cfg.material.material
+        files = write_analysis(result, out, gwa=gwa)
         typer.echo(f"model: {model.n_nodes} nodes, {model.n_elements} elements, {len(model.supports)} supports, "
-                   f"{len(model.crossings)} crossings")
+                   f"{len(model.crossings)} crossings; bracing: "
+                   f"{0 if built.bracing is None else len(built.bracing.members)} members"
+                   + (f" from {fabrication}" if fabrication is not None else f" ({cfg.fabrication.bracing})"))
         typer.echo(f"erection: {'converged' if erected.converged else 'NOT converged'} in {erected.iterations} DR + "
                    f"{erected.newton_iterations} Newton iterations, residual {erected.residual:.2g} N")
         typer.echo(f"erection stress max: {erected.stress_max / 1e6:.1f} MPa "
-                   f"(allowable long term {material.allowable('long') / 1e6:.0f} MPa)")
+                   f"(allowable long term {material_.allowable('long') / 1e6:.0f} MPa)")
         typer.echo(f"deviation from the compass mesh: max {erected.deviation_max * 1e3:.0f} mm, "
                    f"mean {erected.deviation_mean * 1e3:.0f} mm")
-        fig = erected.figure(allowable=material.allowable("short"))
-        fig.savefig(out / "stress.png", dpi=120)
         from gscad.analysis.plots import deviation_figure
 
         deviation_figure(erected).savefig(out / "deviation.png", dpi=120)
-        if erected.converged:
-            result = ck.check(model, erected, loads, buckling=buckling)
-            write_json_atomic(out / "checks.json", result.to_dict())
-            g = result.governing()
-            typer.echo(f"combinations: {len(result.combinations)}; governing stress {g.max_stress / 1e6:.1f} MPa "
-                       f"({g.name})")
-            if result.buckling_factor is not None:
-                typer.echo(f"buckling factor: {result.buckling_factor:.3g} (minimum {result.min_buckling_factor:g})")
-                from gscad.analysis import frame as fr
-                from gscad.analysis.plots import mode_figure
-
-                worst = min((c for c in result.combinations if c.buckling_factor is not None),
-                            key=lambda c: c.buckling_factor)
-                frm = fr.build_frame(model, erected.nodes)
-                bk = fr.buckling(frm, loads.forces(worst.name) - erected.external_loads,
-                                 prestress=erected.axial_force, k=1)
-                mode_figure(erected.nodes, model.elements, bk.modes[0], bk.critical,
-                            amplitude=0.05 * model.span()).savefig(out / "buckling_mode.png", dpi=120)
-            if result.stiffness_ratio is not None:
-                typer.echo(f"stiffness ratio braced/unbraced: {result.stiffness_ratio:.3g} (max displacement), "
-                           f"{result.compliance_ratio:.3g} (compliance)")
-            typer.echo(f"checks: {'PASS' if result.passed else 'FAIL'}")
-        if gwa is not None:
-            gsa.write(model, gwa, erected=erected, loads=loads)
-            typer.echo(f"GSA file: {gwa}")
-        write_json_atomic(out / "loads.json", loads.to_dict())
+        ch = result.checks
+        if ch is not None:
+            g = ch.governing()
+            typer.echo(f"combinations: {len(ch.combinations)}; governing stress {g.max_stress / 1e6:.1f} MPa "
+                       f"({g.name}); deflection limit {ch.deflection_limit * 1e3:.0f} mm (span {result.span:.2f} m "
+                       f"/ {cfg.analysis.deflection_limit:g})")
+            if ch.buckling_factor is not None:
+                typer.echo(f"buckling factor: {ch.buckling_factor:.3g} (minimum {ch.min_buckling_factor:g})")
+                _mode_figure(result, out / "buckling_mode.png")
+            if ch.stiffness_ratio is not None:
+                typer.echo(f"stiffness ratio braced/unbraced: {ch.stiffness_ratio:.3g} (max displacement), "
+                           f"{ch.compliance_ratio:.3g} (compliance)")
+            for row in result.nonlinear:
+                typer.echo(f"nonlinear {row['factor']:g} x {row['combination']}: " + (
+                    f"{row['max_displacement'] * 1e3:.0f} mm (linear {row['linear_displacement'] * 1e3:.0f} mm)"
+                    if row["converged"] else "no equilibrium found"))
+            typer.echo(f"checks: {'PASS' if ch.passed else 'FAIL'}")
+        typer.echo(f"GSA file: {files['model.gwa']}")
         (out / "summary.txt").write_text(json.dumps({"erection_stress_max": erected.stress_max,
                                                      "deviation_max": erected.deviation_max,
                                                      "deviation_mean": erected.deviation_mean}, sort_keys=True))
+
+
+def _mode_figure(result, path: Path) -> None:
+    """The buckling mode of the governing combination, drawn on the erected shape."""
+    from gscad.analysis import frame as fr
+    from gscad.analysis.plots import mode_figure
+
+    ch, erected, model = result.checks, result.erected, result.model
+    worst = ch.governing("buckling_factor")
+    frm = fr.build_frame(model, erected.nodes)
+    bk = fr.buckling(frm, result.loads.forces(worst.name) - erected.external_loads,
+                     prestress=erected.axial_force, k=1)
+    mode_figure(erected.nodes, model.elements, bk.modes[0], bk.critical,
+                amplitude=0.05 * model.span()).savefig(path, dpi=120)

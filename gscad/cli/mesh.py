@@ -1,108 +1,123 @@
-"""``gscad mesh FILE``: compass-method (Chebyshev net) meshing of a domain surface, optionally trimmed."""
+"""``gscad mesh FILE``: compass-method (Chebyshev net) meshing of a design surface with given guides.
+
+The ``shape``, ``domain`` and ``mesh`` stages of ``gscad run`` (gscad.stages) with the design file's
+defaults and ``guides.mode = "given"`` (``gscad search`` finds the guides): FILE is the surface to
+build, the domain its extension by ``--extend``, the net trimmed by ``--cut``.
+"""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Optional
 
 import typer
 
+from gscad.cli._options import CONFIG_OPTION, apply, floats, help_for, load_config
 from gscad.errors import InputError
 
 __all__ = ["register", "parse_origin", "parse_cut"]
 
 
-def parse_origin(text: str | None, surface) -> tuple[float, float]:
-    """'U,V' → (u, v); None → the middle of the parameter bounds."""
+def parse_origin(text: str | None) -> list[float] | None:
+    """'U,V' (normalised to [0, 1] over the domain's parameters) → [u, v]; None → None."""
     if text is None:
-        u0, u1, v0, v1 = surface.bounds
-        return (0.5 * (u0 + u1), 0.5 * (v0 + v1))
-    parts = [p.strip() for p in text.split(",")]
-    try:
-        if len(parts) != 2:
-            raise ValueError
-        return (float(parts[0]), float(parts[1]))
-    except ValueError as exc:
-        raise InputError(f"--origin {text!r} must be two numbers U,V (e.g. --origin 0.5,0.5)") from exc
+        return None
+    uv = floats(text, "--origin", 2)
+    if not all(0.0 <= x <= 1.0 for x in uv):
+        raise InputError(f"--origin {text!r} is off the surface: U,V are normalised to [0, 1] over the "
+                         "domain's parameters (0.5,0.5 = the middle)")
+    return uv
 
 
 def parse_cut(text: str | None):
-    """'z=H' → the horizontal plane keeping z > H; 'plane:px,py,pz,nx,ny,nz' → any plane; None/'none' → None."""
-    if text is None or text.strip().lower() in ("", "none"):
+    """'z=H' → the horizontal plane keeping z > H; 'plane:px,py,pz,nx,ny,nz' → any plane; 'face' → the
+    face's own boundary (a CutSpec, as ``domain.cut``); None → None."""
+    if text is None:
         return None
-    from gscad.surfaces.cutting import Plane
+    from gscad.config import CutSpec
 
-    t = text.strip().replace(" ", "")
-    try:
-        if t.lower().startswith("z="):
-            return Plane(z=float(t[2:]))
-        if t.lower().startswith("plane:"):
-            vals = [float(x) for x in t[6:].split(",")]
-            if len(vals) != 6:
-                raise ValueError
-            return Plane(point=vals[:3], normal=vals[3:])
-    except ValueError as exc:
-        raise InputError(f"--cut {text!r}: expected z=H or plane:px,py,pz,nx,ny,nz") from exc
-    raise InputError(f"--cut {text!r}: expected z=H (e.g. z=0) or plane:px,py,pz,nx,ny,nz")
+    return CutSpec.parse(text, "--cut")
 
 
-def _domain(file: str):
-    if file == "demo":
-        from gscad.data import demo
-
-        return demo.domain_surface()
-    from gscad.cli.surface import load_surface
-
-    return load_surface(file)
+def source_of(file: str) -> str:
+    """FILE as ``surface.source``: 'demo' or an absolute path (the design file's are relative to it)."""
+    return file if file == "demo" else str(Path(file).resolve())
 
 
 def register(app: typer.Typer) -> None:
     @app.command("mesh")
     def mesh(
-        file: str = typer.Argument(..., help="Domain surface file (.step .iges .brep .3dm) or 'demo'."),
-        pitch: float = typer.Option(1.0, "--pitch", help="Compass opening w (node spacing), m."),
-        origin: Optional[str] = typer.Option(None, "--origin", help="Guides' crossing U,V (default: middle)."),
-        angle: float = typer.Option(0.0, "--angle", help="Direction of guide 0 from the u direction, degrees."),
-        crossing: float = typer.Option(90.0, "--crossing", help="Angle between the two guides, degrees."),
-        guides: str = typer.Option("geodesic", "--guides", help="Guide kind: geodesic, planar, vertical, iso."),
-        locking: float = typer.Option(70.0, "--locking", help="Largest shear angle before locking, degrees."),
-        cut: Optional[str] = typer.Option(None, "--cut", help="Cutting surface: z=H or plane:px,py,pz,nx,ny,nz."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Write the grid (or trimmed grid) as JSON."),
+        file: str = typer.Argument(..., help="Design surface file (.step .iges .brep .3dm, .json) or 'demo'."),
+        config: Optional[Path] = CONFIG_OPTION(),
+        face: Optional[str] = typer.Option(None, "--face", help="Face of FILE (index or name) [surface.face]."),
+        units: Optional[str] = typer.Option(None, "--units", help="Length unit of FILE (mm, m, ...) [surface.units]."),
+        fair: Optional[bool] = typer.Option(None, "--fair/--no-fair", help=help_for(
+            "Fair curvature concentrations first.", "surface.fair")),
+        extend: Optional[float] = typer.Option(None, "--extend", help=help_for(
+            "The domain: FILE extended by this many metres on every side.", "domain.extend")),
+        cut: Optional[str] = typer.Option(None, "--cut", help="Cutting outline: face, z=H or plane:px,py,pz,nx,ny,nz "
+                                                              "[design file: domain.cut; default face for a file, "
+                                                              "z=0 for the demo]."),
+        pitch: Optional[float] = typer.Option(None, "--pitch", help=help_for(
+            "Compass opening w (node spacing), m.", "mesh.pitch")),
+        guides: Optional[str] = typer.Option(None, "--guides", help=help_for(
+            "Guide kind: geodesic, planar, vertical, iso.", "guides.kind")),
+        origin: Optional[str] = typer.Option(None, "--origin", help=help_for(
+            "Guides' crossing U,V normalised to [0, 1] over the domain.", "guides.origin")),
+        angle: Optional[float] = typer.Option(None, "--angle", help=help_for(
+            "Direction of guide 0 from the u direction, degrees.", "guides.angle_deg")),
+        crossing: Optional[float] = typer.Option(None, "--crossing", help=help_for(
+            "Angle between the two guides, degrees.", "guides.crossing_deg")),
+        shear_limit: Optional[float] = typer.Option(None, "--shear-limit", "--locking", help=help_for(
+            "Largest shear angle before locking, degrees.", "mesh.shear_limit_deg")),
+        tube: Optional[str] = typer.Option(None, "--tube", help=help_for(
+            "Tube DIAMETERxWALL, mm (for the Eq. 3 stresses).", "section.tube")),
+        material: Optional[str] = typer.Option(None, "--material", help=help_for(
+            "Tube material: gfrp or timber.", "material.name")),
+        out: Optional[Path] = typer.Option(None, "--out", help="Write the trimmed grid as JSON."),
         png: Optional[Path] = typer.Option(None, "--png", help="Write a figure of the net (uv and 3D)."),
     ) -> None:
         """Mesh a surface with the compass method; print the node counts and checks."""
-        from gscad.compass import GuideCurves, compass_mesh, metrics
+        from gscad import stages
+        from gscad.compass import metrics
 
-        domain = _domain(file)
-        uv = parse_origin(origin, domain)
-        a, c = math.radians(angle), math.radians(crossing)
-        kind = guides.lower()
-        if kind == "geodesic":
-            g = GuideCurves.geodesic(domain, uv, a, c)
-        elif kind == "planar":
-            g = GuideCurves.planar(domain, uv, a, c)
-        elif kind == "vertical":
-            g = GuideCurves.planar(domain, uv, a, c, axis=(0.0, 0.0, 1.0))
-        elif kind == "iso":
-            g = GuideCurves.iso(domain, uv)
-        else:
-            raise InputError(f"--guides {guides!r} must be geodesic, planar, vertical or iso")
-        grid = compass_mesh(domain, g, pitch, locking_angle=math.radians(locking))
-        cutting = parse_cut(cut)
-        trimmed = grid.trim(cutting) if cutting is not None else None
+        cfg = load_config(config)
+        cfg.surface.source = source_of(file)
+        cfg.guides.mode = "given"
+        face_value = None if face is None else (int(face) if face.strip().lstrip("-").isdigit() else face)
+        cfg = apply(cfg, {
+            "surface.face": ("--face", face_value), "surface.units": ("--units", units),
+            "surface.fair": ("--fair", fair), "domain.extend": ("--extend", extend),
+            "domain.cut": ("--cut", parse_cut(cut)), "mesh.pitch": ("--pitch", pitch),
+            "guides.kind": ("--guides", None if guides is None else guides.lower()),
+            "guides.origin": ("--origin", parse_origin(origin)), "guides.angle_deg": ("--angle", angle),
+            "guides.crossing_deg": ("--crossing", crossing), "mesh.shear_limit_deg": ("--shear-limit", shear_limit),
+            "section.tube": ("--tube", tube), "material.name": ("--material", material)})
+        surface = None
+        if file != "demo" and Path(file).suffix.lower() == ".json":
+            from gscad.cli.surface import load_surface
+
+            surface = load_surface(file)
+        shaped = stages.shape(cfg, surface)
+        dom = stages.domain(cfg, shaped)
+        meshed = stages.mesh(cfg, dom)
+        grid, trimmed = meshed.grid, meshed.trimmed
         e = metrics.edge_lengths(grid)
+        m = meshed.metrics
         typer.echo(f"surface: {file}")
+        typer.echo(f"domain: extended by {cfg.domain.extend:g} m; cut: {dom.spec}")
         typer.echo(f"grid: {grid.shape[0]} x {grid.shape[1]}, origin {grid.origin}, pitch {grid.pitch:g} m")
         typer.echo(f"nodes: {grid.n_nodes}")
         typer.echo("status: " + ", ".join(f"{k.lower()} {v}" for k, v in grid.status_counts().items()))
         typer.echo(f"bars: {len(grid.bars())}")
         typer.echo(f"edge deviation: {e.max_rel:.2e} (relative to the pitch)")
-        if trimmed is not None:
-            typer.echo(f"trimmed: {int(trimmed.valid.sum())} nodes, {len(trimmed.bars)} bars, "
-                       f"{len(trimmed.supports)} supports, {trimmed.total_length:.3f} m of bar")
+        typer.echo(f"coverage: {100 * m.get('coverage', float('nan')):.3f} %   largest stress (Eq. 3): "
+                   f"{m.get('max_stress', float('nan')) / 1e6:.1f} MPa (utilisation "
+                   f"{m.get('max_utilisation', float('nan')):.3f})")
+        typer.echo(f"trimmed: {int(trimmed.valid.sum())} nodes, {len(trimmed.bars)} bars, "
+                   f"{len(trimmed.supports)} supports, {trimmed.total_length:.3f} m of bar")
         if out is not None:
-            (trimmed if trimmed is not None else grid).save_json(out)
+            trimmed.save_json(out)
             typer.echo(f"wrote: {out}")
         if png is not None:
             from matplotlib.figure import Figure
@@ -110,8 +125,7 @@ def register(app: typer.Typer) -> None:
             from gscad.compass import plots
 
             fig = Figure(figsize=(14, 6), layout="constrained")
-            obj = trimmed if trimmed is not None else grid
-            plots.plot_mesh_uv(obj, ax=fig.add_subplot(1, 2, 1))
-            plots.plot_mesh_3d(obj, ax=fig.add_subplot(1, 2, 2, projection="3d"))
+            plots.plot_mesh_uv(trimmed, ax=fig.add_subplot(1, 2, 1))
+            plots.plot_mesh_3d(trimmed, ax=fig.add_subplot(1, 2, 2, projection="3d"))
             plots.save_figure(fig, png)
             typer.echo(f"wrote: {png}")

@@ -43,7 +43,7 @@ def _uv_range(text: str | None, name: str) -> tuple[float, float] | None:
 
 
 _HELP = {
-    "cut": "Cutting surface z=H or plane:px,py,pz,nx,ny,nz; its kept side must be covered (demo default: "
+    "cut": "Cutting outline face, z=H or plane:px,py,pz,nx,ny,nz; its kept side must be covered (demo default: "
            "the target surface, trimmed at z=0).",
     "extend": "FILE is the target surface: mesh its extension by this many metres.",
     "objective": "max_utilisation, total_length, bar_count, connector_count or max_shear.",
@@ -70,7 +70,8 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Seed (same seed, same result)."),
         objective: str = typer.Option("max_utilisation", "--objective", help=_HELP["objective"]),
         coverage: float = typer.Option(99.9, "--coverage", help="Smallest covered share of the target, %."),
-        locking: float = typer.Option(70.0, "--locking", help="Largest shear angle before locking, degrees."),
+        locking: float = typer.Option(70.0, "--shear-limit", "--locking",
+                                      help="Largest shear angle before locking, degrees [mesh.shear_limit_deg]."),
         angle: Optional[str] = typer.Option(None, "--angle", help=_HELP["angle"]),
         crossing: Optional[str] = typer.Option(None, "--crossing", help=_HELP["crossing"]),
         u: Optional[str] = typer.Option(None, "--u", help=_HELP["u"]),
@@ -87,17 +88,19 @@ def register(app: typer.Typer) -> None:
         from gscad.data import demo
         from gscad.materials import Material, Tube
 
-        cutting = parse_cut(cut)
-        trim = cutting
+        spec = parse_cut(cut)
         if file == "demo":  # cover the kept piece of the demo's domain above --cut (default z = 0)
             from gscad.surfaces.domain import cut as cut_domain
 
+            cutting = None if spec is None else spec.cutting(None, "the demo surface")
             domain = demo.domain_surface() if extend is None else demo.domain_surface(float(extend))
             target = trim = cut_domain(domain, cutting if cutting is not None else demo.cutting(), keep="largest")
         else:
             from gscad.cli.surface import load_surface
 
             srf = load_surface(file)
+            cutting = None if spec is None else spec.cutting(getattr(srf, "boundary", None), file)
+            trim = cutting
             if extend is not None:
                 from gscad.surfaces.domain import extend as extend_surface
 

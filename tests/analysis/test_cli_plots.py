@@ -38,7 +38,8 @@ def test_analyse_command(trimmed_json, tmp_path):
     path, trimmed = trimmed_json
     out = tmp_path / "out"
     code = main(["analyse", str(path), "--out", str(out), "--snow", "sk=0.45", "--wind", "vb=26,terrain=III",
-                 "--gwa", str(tmp_path / "m.gwa"), "--bracing", "diagonals", "--no-buckling"])
+                 "--gwa", str(tmp_path / "m.gwa"), "--bracing", "quad-alternate", "--no-buckling",
+                 "--layer-offset", "0"])
     assert code == 0
     erected = json.loads((out / "erected.json").read_text())
     assert erected["converged"]

@@ -22,10 +22,21 @@ def test_cli_writes_the_files(cylinder_grid, tmp_path):
     rows = list(csv.DictReader((out / "cutting_list.csv").open()))
     assert len(rows) == len(cylinder_grid.bars)
     summary = json.loads((out / "summary.json").read_text())
-    # same numbers as the library call
-    fab = fabricate(cylinder_grid, stock=6, layer_offset=0.068, bracing="quad-alternate")
+    # same numbers as the library call with the design file's defaults (gscad.config.DesignConfig: outline
+    # bracing on, snap 0.2 x pitch, 1.16 kg connectors), which the options left out take
+    fab = fabricate(cylinder_grid, stock=6, layer_offset=0.068, bracing="quad-alternate", outline_bracing=True,
+                    snap=0.2 * cylinder_grid.pitch, connector_mass=1.16)
     assert summary["grid"]["total_length"] == pytest.approx(fab.cutting.totals()["total_length"], rel=1e-12)
+    assert summary["grid"]["mass"] == pytest.approx(fab.cutting.totals()["mass"], rel=1e-12)
     assert summary["bracing"]["bars"] == len(fab.bracing.members)
+    assert summary["bracing_outline_members"] == sum(m.direction == "o" for m in fab.bracing.members) > 0
+    # --no-outline-bracing: the diagonals of the full cells only
+    assert main(["fabricate", str(grid), "--out", str(tmp_path / "plain"), "--stock", "6", "--bracing",
+                 "quad-alternate", "--no-outline-bracing", "--no-step", "--no-gltf"]) == 0
+    plain = json.loads((tmp_path / "plain" / "summary.json").read_text())
+    bare = fabricate(cylinder_grid, stock=6, layer_offset=0.068, bracing="quad-alternate")
+    assert plain["bracing"]["bars"] == len(bare.bracing.members) == len(fab.bracing.members) - \
+        summary["bracing_outline_members"]
     assert sum(float(r["length_m"]) for r in rows) == pytest.approx(summary["grid"]["total_length"], abs=1e-3)
 
 

@@ -1,0 +1,107 @@
+"""Stages ``shape``, ``domain`` and ``mesh``: the surface, its domain and cut, the guides and the compass net."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from gscad.config import DesignConfig
+from gscad.errors import MeshingError
+from gscad.stages.results import DomainResult, MeshResult, ShapeResult
+
+__all__ = ["shape", "domain", "mesh", "mesh_guides", "given_guides"]
+
+
+def _read(cfg: DesignConfig) -> Any:
+    src = cfg.surface
+    if src.source == "demo":
+        from gscad.data import demo
+
+        return demo.target_surface()
+    from gscad.surfaces import Surface
+
+    kw = {} if src.units is None else {"units": src.units}
+    return Surface.read(cfg.resolve(src.source), face=src.face, **kw)
+
+
+def shape(cfg: DesignConfig, surface: Any = None) -> ShapeResult:
+    """The design surface (``surface`` or the one of ``surface.source``), its curvature check (Eq. 2)
+    and, with ``surface.fair``, its fairing when the check fails. The face's trim is kept as
+    ``boundary`` (None without one)."""
+    from gscad.surfaces import curvature_report, fair
+
+    original = _read(cfg) if surface is None else surface
+    boundary = getattr(original, "boundary", None)  # Surface.boundary: a file face's trim (None: no trim)
+    section, material = cfg.tube, cfg.material.material
+    curvature = curvature_report(original, section, material)
+    target, fairing, faired = original, None, None
+    if cfg.surface.fair and not curvature.ok:
+        target, fairing = fair(original, section, material)
+        faired = curvature_report(target, section, material)
+        # the trim follows the faired surface once FaceBoundary.on(surface) exists; until then it is kept as is
+        on = getattr(boundary, "on", None)
+        if callable(on):
+            boundary = on(target)
+    return ShapeResult(original, target, curvature, fairing, faired, boundary)
+
+
+def domain(cfg: DesignConfig, shaped: ShapeResult) -> DomainResult:
+    """The domain (the target extended by ``domain.extend``) and its kept part, cut by
+    ``DesignConfig.cutting`` (the face's own boundary, or a plane)."""
+    from gscad.surfaces import cut, extend
+
+    spec = cfg.cutting
+    cutting = spec.cutting(shaped.boundary, "the demo surface" if cfg.surface.source == "demo"
+                           else f"{cfg.surface.source}")
+    dom = extend(shaped.target, cfg.domain.extend)
+    return DomainResult(dom, spec, cutting, cut(dom, cutting, keep="largest"))
+
+
+def given_guides(cfg: DesignConfig, dom: Any) -> Any:
+    """The guides of ``[guides]`` (mode "given") on the domain surface ``dom``."""
+    from gscad.compass import GuideCurves
+
+    g = cfg.guides
+    u0, u1, v0, v1 = dom.bounds
+    origin = (u0 + g.origin[0] * (u1 - u0), v0 + g.origin[1] * (v1 - v0))
+    if g.kind == "iso":
+        return GuideCurves.iso(dom, origin)
+    angle, crossing = math.radians(g.angle_deg), math.radians(g.crossing_deg)
+    if g.kind == "geodesic":
+        return GuideCurves.geodesic(dom, origin, angle=angle, crossing=crossing)
+    return GuideCurves.planar(dom, origin, angle, crossing, None if g.kind == "planar" else (0.0, 0.0, 1.0))
+
+
+def mesh_guides(cfg: DesignConfig, dom: DomainResult, guides: Any, search: Any = None) -> MeshResult:
+    """The compass net of ``guides`` on the domain, measured as the search does, and trimmed."""
+    from gscad.compass.search import evaluate_guides
+
+    grid, metrics = evaluate_guides(dom.domain, dom.cut, cfg.mesh.pitch, cfg.tube, cfg.material.material, guides,
+                                    coverage_min=cfg.search.coverage,
+                                    locking_angle=math.radians(cfg.mesh.shear_limit_deg))
+    return _finish(cfg, dom, search, guides, grid, metrics)
+
+
+def _finish(cfg, dom, search, guides, grid, metrics) -> MeshResult:
+    from gscad.compass import report
+
+    return MeshResult(search, guides, grid, metrics, grid.trim(dom.cut),
+                      report(grid, section=cfg.tube, material=cfg.material.material))
+
+
+def mesh(cfg: DesignConfig, dom: DomainResult, *, progress: bool = False) -> MeshResult:
+    """The guides (searched, ``guides.mode = "search"``, or given) and their compass net on the domain,
+    trimmed by the cut."""
+    if cfg.guides.mode != "search":
+        return mesh_guides(cfg, dom, given_guides(cfg, dom.domain))
+    from gscad.compass.search import SearchSpace, search_guides
+
+    res = search_guides(
+        dom.domain, dom.cut, cfg.mesh.pitch, cfg.tube, cfg.material.material,
+        space=SearchSpace(kinds=(cfg.guides.kind,)), coverage_min=cfg.search.coverage,
+        locking_angle=math.radians(cfg.mesh.shear_limit_deg), objective=cfg.search.objective,
+        trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers, progress=progress)
+    if res.grid is None or not res.success:
+        raise MeshingError(f"guide search found no net that covers the target: {res.message}; "
+                           "enlarge domain.extend, lower mesh.pitch or raise search.trials")
+    return _finish(cfg, dom, res, res.guides, res.grid, res.best)

@@ -1,0 +1,249 @@
+"""Stages ``fabricate`` and ``analyse``, and the structural re-ranking of guide trials (choose_guides).
+
+What is analysed is what is built: the model's braces are the fabrication's members (outline
+members included), its couplers sit at the fabrication's layer offset and carry its connector mass.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any, Sequence
+
+from gscad.config import DesignConfig
+from gscad.errors import GscadError, InputError, MeshingError
+from gscad.stages.results import AnalysisResult, DomainResult, FabricationResult, MeshResult, StructuralChoice
+
+__all__ = ["fabricate", "analyse", "choose_guides", "check_margin", "nonlinear_path", "unbraced_cut_cells",
+           "support_span"]
+
+
+def fabricate(cfg: DesignConfig, trimmed: Any) -> FabricationResult:
+    """Cutting lists, flat grid, layers and bracing of the trimmed net, from ``[fabrication]``,
+    ``[section]``, ``[material]`` and ``loads.connector_mass``.
+
+    The outline members treat the stubs the structural model snaps (``analysis.snap``) as anchored
+    at their last node, so that the model's cut-cell triangles are exactly the ones they brace.
+    """
+    from gscad.fabrication import fabricate as make
+
+    f = cfg.fabrication
+    fab = make(trimmed, stock=f.stock, layer_offset=f.layer_offset, clearance=f.clearance,
+               bracing=f.bracing.pattern, section=cfg.tube, material=cfg.material.material,
+               connector_mass=cfg.loads.connector_mass, outline_bracing=f.outline_bracing,
+               snap=cfg.analysis.snap * float(trimmed.pitch), ends=f.ends)
+    return FabricationResult(fab, fab.bracing, float(cfg.loads.connector_mass), float(fab.layered.layer_offset),
+                             fab.section, cfg.material.material)
+
+
+def support_span(trimmed: Any) -> float:
+    """The span of the deflection check: the largest plan distance between two supports, m."""
+    import numpy as np
+
+    pts = np.asarray(trimmed.supports, dtype=float)
+    if len(pts) < 2:
+        raise InputError("the trimmed net has fewer than two supports: check the cutting plane")
+    d = pts[:, None, :2] - pts[None, :, :2]
+    return float(np.sqrt((d ** 2).sum(-1)).max())
+
+
+def _checks(cfg: DesignConfig, model: Any, erected: Any, loads: Any, deflection_limit: float,
+            design_surface: Any = None) -> Any:
+    """The one call of gscad.analysis.check of the chain (Design and ``gscad analyse``).
+
+    ``design_surface``: the surface built (ShapeResult.target), for the deviation check of the erected
+    shape (None when the analysis is run on a grid file alone).
+    """
+    from gscad.analysis import check
+
+    a = cfg.analysis
+    return check(model, erected, loads, deflection_limit=deflection_limit, min_buckling_factor=a.buckling_min,
+                 buckling=a.buckling)
+
+
+def analyse(cfg: DesignConfig, trimmed: Any, built: FabricationResult, *, design_surface: Any = None,
+            nonlinear: bool = True, progress: bool = False) -> AnalysisResult:
+    """The structural model of what is built, its erection (dynamic relaxation), the Eurocode loads
+    and the checks (``[analysis]``, ``[loads]``, ``[section]``, ``[material]``).
+
+    Swivel couplers at the layers' eccentricity (``built.layer_offset``; with e = 0 a bar could spin
+    about the line through its two pins), anchors ``analysis.supports``, end stubs shorter than
+    ``analysis.snap`` x pitch anchored at their last node, and (``analysis.prune``) dangling parts and
+    corner knees of two bars dropped. The two bracing layers of "both" are not modelled apart: every
+    member is a chain of the grid nodes it joins, pinned there with the bars.
+    The deflection limit is ``support_span(trimmed) / analysis.deflection_limit``.
+    """
+    from gscad.analysis import StructuralModel, eurocode_loads, relax
+
+    a, material = cfg.analysis, cfg.material.material
+    built.check_against(cfg.tube, material)
+    bracing = built.bracing
+    braces = [] if bracing is None else bracing.polylines()
+    model = StructuralModel.from_grid(
+        trimmed, cfg.tube, material, bracing=braces or None, eccentricity=built.layer_offset,
+        support_kind=a.supports, subdivide=a.subdivide, snap=a.snap * float(trimmed.pitch),
+        brace_section=cfg.brace_tube)
+    if a.prune:
+        model = model.pruned(corners=True)
+    outline = [] if bracing is None else [m.points.copy() for m in bracing.members if m.direction == "o"]
+    # with outline bracing, every side of every cut-cell triangle must be a bar, ground or a built member
+    unbraced = unbraced_cut_cells(model) if braces and "outline" in bracing.info else []
+    missing = [] if bracing is None else _missing_braces(model, bracing)
+    if unbraced or missing:
+        warnings.warn(f"the structural model differs from the built bracing: {len(unbraced)} side(s) of the "
+                      f"cut cells along the outline unbraced, {len(missing)} built member(s) not analysed "
+                      f"({', '.join(missing[:4])}: they end at a free corner the model prunes)", stacklevel=2)
+    erected = relax(model, self_weight=True, progress=progress or None)
+    snow, wind = cfg.loads.snow, cfg.loads.wind
+    loads = eurocode_loads(
+        model, sk=None if snow is None else snow.sk * 1e3 * snow.exposure * snow.thermal,
+        vb=None if wind is None else wind.vb, terrain="III" if wind is None else wind.terrain,
+        connector_mass=built.connector_mass, cladding=cfg.loads.cladding, nodes=erected.nodes)
+    span = support_span(trimmed)
+    limit = span / a.deflection_limit
+    result = AnalysisResult(model, erected, loads, None, [], unbraced, missing, outline, span, limit)
+    if erected.converged:
+        result.checks = _checks(cfg, model, erected, loads, limit, design_surface)
+        if nonlinear:
+            result.nonlinear = nonlinear_path(result, a.nonlinear_factors)
+    return result
+
+
+def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *, design_surface: Any = None,
+                  progress: bool = False) -> StructuralChoice:
+    """Analyse the ``search.structural`` best feasible trials of the search (by its objective) and keep
+    the one whose worst check has the largest margin (see :func:`check_margin`).
+
+    The compass search ranks guides by a geometric objective (Eq. 3 stress, length, ...); the buckling
+    of a lattice shell depends on how its bars cross the flattest, most loaded parts, which that
+    objective does not see, so a few candidates are checked in full. A candidate that cannot be built
+    or erected is listed with its error and skipped.
+    """
+    from gscad.compass._search_trials import exact_guides
+    from gscad.stages.geometry import mesh_guides
+
+    rows = sorted((r for r in searched.search.rows() if r["feasible"]), key=lambda r: (r["score"], r["trial"]))
+    best, best_margin, table, seen = None, -math.inf, [], set()
+    for r in rows:
+        if len(table) >= cfg.search.structural:
+            break
+        key = (round(r["u"], 6), round(r["v"], 6), round(r["angle"], 6), round(r["crossing"], 6), r["kind"])
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            guides = exact_guides(dom.domain, r["u"], r["v"], r["angle"], r["crossing"], r["kind"])
+            meshed = mesh_guides(cfg, dom, guides, search=searched.search)
+            if not meshed.metrics.get("feasible"):
+                continue
+            built = fabricate(cfg, meshed.trimmed)
+            analysed = analyse(cfg, meshed.trimmed, built, design_surface=design_surface, nonlinear=False,
+                               progress=progress)
+        except GscadError as exc:
+            table.append({"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
+                          "error": str(exc)})
+            continue
+        margin = check_margin(analysed)
+        ch, e = analysed.checks, analysed.erected
+        row = {"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": margin,
+               "passed": bool(ch is not None and ch.passed), "erection_stress_max_Pa": e.stress_max,
+               "buckling_factor": None if ch is None else ch.buckling_factor}
+        table.append(row)
+        if best is None or margin > best_margin:
+            best, best_margin = (row, meshed, built, analysed), margin
+    if best is None:
+        raise MeshingError("none of the best guide trials could be erected and checked: raise "
+                           "search.structural or check the supports")
+    row, meshed, built, analysed = best
+    if analysed.checks is not None:
+        analysed.nonlinear = nonlinear_path(analysed, cfg.analysis.nonlinear_factors)
+    return StructuralChoice(meshed, built, analysed, [row] + [t for t in table if t is not row])
+
+
+def nonlinear_path(result: Any, factors: Sequence[float]) -> list[dict]:
+    """Geometrically nonlinear response of the governing buckling combination (the rod model of the
+    erection, bracing fitted stress-free) at ``factors`` of its load increment: [{"combination",
+    "factor", "converged", "max_displacement" (m), "linear_displacement" (m)}]. ``result``: anything
+    with ``checks``, ``erected``, ``loads`` and ``model`` (an AnalysisResult, a Design).
+
+    The linear buckling factor assumes small displacements before buckling; a lattice shell may
+    instead snap locally at a fraction of it (a jump of the displacement between two factors). Each
+    factor is solved from the erected state (no path following), so a jump locates a limit point
+    between two factors only roughly.
+    """
+    import numpy as np
+
+    from gscad.analysis import frame as fr
+    from gscad.analysis.checks import nonlinear_response
+
+    ch, e = result.checks, result.erected
+    if ch is None or ch.buckling_factor is None or not factors:
+        return []
+    g = ch.governing("buckling_factor")
+    G = e.external_loads
+    inc = result.loads.forces(g.name) - G
+    lin = fr.linear(fr.build_frame(result.model, e.nodes), inc).max_displacement
+    out = []
+    for f in factors:
+        r = nonlinear_response(result.model, e, G + float(f) * inc)
+        d = float(np.linalg.norm(r.nodes - e.nodes, axis=1).max())
+        out.append({"combination": g.name, "factor": float(f), "converged": bool(r.converged),
+                    "max_displacement": d, "linear_displacement": float(f) * lin})
+    return out
+
+
+def check_margin(result: Any) -> float:
+    """The smallest margin of the structural checks of ``result`` (an AnalysisResult or anything with
+    ``erected`` and ``checks``; >= 1 when every check passes): the minimum of allowable / stress
+    (erection, long term; load, short term), limit / deflection and buckling factor / minimum. -inf
+    when the erection did not converge (no checks)."""
+    e, ch = result.erected, result.checks
+    if ch is None or not e.converged:
+        return -math.inf
+    g_s, g_d = ch.governing("max_stress"), ch.governing("max_displacement")
+    terms = [ch.erection_allowable / max(e.stress_max, 1e-300), ch.load_allowable / max(g_s.max_stress, 1e-300),
+             ch.deflection_limit / max(g_d.max_displacement, 1e-300)]
+    if ch.buckling_factor is not None:
+        terms.append(ch.buckling_factor / ch.min_buckling_factor)
+    return float(min(terms))
+
+
+def unbraced_cut_cells(model: Any) -> list:
+    """The check that the outline bracing is complete: the sides of the cut cells' triangles along the
+    support outline (``model.panels`` rows ``(a, b, c, c)``, see StructuralModel.panels) that are
+    neither an element of the model nor a stretch of ground between two anchors (supports).
+
+    Returns a list of (2, 3) float end points, m (empty when every cut cell is triangulated up to its
+    anchors). The members that close them are made by the fabrication (gscad.fabrication.bracing with
+    ``outline=True``, the rule of gscad.fabrication.outline), so that they are built.
+    """
+    import numpy as np
+
+    edges = {frozenset((int(a), int(b))) for a, b in model.elements}
+    sup = {int(s) for s in model.supports}
+    out = []
+    panels = np.asarray(model.panels, dtype=np.int64).reshape(-1, 4)
+    for p in panels[panels[:, 3] == panels[:, 2]]:
+        a, b, c = (int(t) for t in p[:3])
+        for pair in ((a, b), (b, c), (c, a)):
+            key = frozenset(pair)
+            if len(key) < 2 or key in edges or (pair[0] in sup and pair[1] in sup):
+                continue
+            edges.add(key)
+            out.append(model.nodes[list(pair)].copy())
+    return out
+
+
+def _missing_braces(model: Any, bracing: Any) -> list[str]:
+    """Names of the bracing members that are not brace members of the model (same end points)."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(model.nodes)
+    have = {tuple(sorted((int(mb[0]), int(mb[-1])))) for mb, k in zip(model.members, model.kinds) if k == "brace"}
+    out = []
+    for m in bracing.members:
+        d, i = tree.query(m.points[[0, -1]])
+        if np.any(d > 1e-6) or tuple(sorted(map(int, i))) not in have:
+            out.append(m.name)
+    return out
