@@ -1,5 +1,7 @@
 """Check every output of `gscad demo`: STEP files re-read with OCC, DXF passes ezdxf's audit, the GWA
-passes the strict reader, JSON files load, PNGs are PNGs, the report embeds its figures.
+passes the strict reader, JSON files load, PNGs are PNGs, the report embeds its figures; and the demo's
+verdict: every structural check passed (summary.json ``checks_passed`` and every ``*_ok``, and
+analysis/checks.json ``passed`` and every ``*_ok``, so that checks added later count too).
 
     python .ci/check_outputs.py gscad-demo
 """
@@ -89,6 +91,30 @@ REQUIRED = ["report.html", "report.md", "summary.json", "shape/target.step", "sh
             "analysis/model.gwa", "analysis/erected.json", "analysis/stress.png"]
 
 
+def check_verdict(folder: Path) -> list[str]:
+    """Why the demo's design fails its checks (empty when every check passed); prints the figures."""
+    why = []
+    for name, key in (("summary.json", "checks_passed"), ("analysis/checks.json", "passed")):
+        path = folder / name
+        if not path.is_file():
+            why.append(f"{name} is missing")
+            continue
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data.get(key) is not True:
+            why.append(f"{name}: {key} = {data.get(key)!r}")
+        why += [f"{name}: {k} = {v!r}" for k, v in sorted(data.items()) if k.endswith("_ok") and v is not True]
+    summary = folder / "summary.json"
+    if summary.is_file():
+        s = json.loads(summary.read_text(encoding="utf-8"))
+        figures = [("erection stress", s.get("erection_stress_max_Pa"), 1e-6, "MPa"),
+                   ("ULS stress", s.get("stress_max_uls_Pa"), 1e-6, "MPa"),
+                   ("SLS deflection", s.get("deflection_max_m"), 1e3, "mm"),
+                   ("buckling factor", s.get("buckling_factor"), 1.0, "")]
+        print("verdict: " + ", ".join(f"{n} {v * f:.3g} {u}".rstrip() for n, v, f, u in figures if v is not None)
+              + f", guide trial {s.get('guide_trial')}")
+    return why
+
+
 def main(folder: Path) -> int:
     failures = 0
     missing = [name for name in REQUIRED if not (folder / name).is_file()]
@@ -103,8 +129,11 @@ def main(folder: Path) -> int:
         except Exception as exc:  # report every bad file, then fail
             failures += 1
             print(f"FAIL {path.relative_to(folder)}: {exc}")
-    print(f"{len(missing)} missing, {failures} bad")
-    return 1 if missing or failures else 0
+    why = check_verdict(folder)
+    for line in why:
+        print(f"FAIL verdict: {line}")
+    print(f"{len(missing)} missing, {failures} bad, " + ("every check passed" if not why else "checks FAILED"))
+    return 1 if missing or failures or why else 0
 
 
 if __name__ == "__main__":
