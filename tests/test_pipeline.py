@@ -92,3 +92,58 @@ def test_outline_bracing_is_a_fabrication_key(tmp_path):
     assert DesignConfig.from_dict(cfg.to_dict()).to_dict() == cfg.to_dict()
     with pytest.raises(InputError, match="outline_bracing"):  # an unknown key is refused, with its name
         DesignConfig.from_dict({"analysis": {"outline_bracing": False}})
+
+
+def _same_numbers(a, b, where="", rel=1e-9):
+    """Every number of the JSON data ``a`` equals b's to ``rel`` (same keys, lists, strings, flags)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and sorted(a) == sorted(b), where
+        for k in a:
+            _same_numbers(a[k], b[k], f"{where}.{k}", rel)
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b)):
+            _same_numbers(x, y, f"{where}[{k}]", rel)
+    elif isinstance(a, float) and not isinstance(b, bool):
+        assert b == pytest.approx(a, rel=rel, abs=1e-300), where
+    else:
+        assert a == b, where
+
+
+def test_the_stage_commands_reproduce_the_run(dome_design, tmp_path):
+    # one chain: `gscad mesh`, `gscad fabricate` and `gscad analyse --fabrication` with the same design
+    # file call the stages `gscad run` calls, so they rebuild its grid, its bracing and its checks (the
+    # same computation twice: equal to rounding, 1e-9 relative)
+    from gscad.cli import main
+
+    design, out = dome_design
+    toml = design.config.base_dir / "design.toml"
+    grid = tmp_path / "grid.json"
+    assert main(["mesh", str(design.config.base_dir / "dome.step"), "--config", str(toml), "--out", str(grid)]) == 0
+    _same_numbers(json.loads((out / "mesh" / "grid.json").read_text()), json.loads(grid.read_text()), "grid")
+    assert main(["fabricate", str(grid), "--config", str(toml), "--out", str(tmp_path / "fab"), "--no-step",
+                 "--no-gltf"]) == 0
+    for name in ("bracing.json", "cutting_list.json"):
+        _same_numbers(json.loads((out / "fabrication" / name).read_text()),
+                      json.loads((tmp_path / "fab" / name).read_text()), name)
+    # the analysis of the run's own files: its grid and its fabrication folder
+    assert main(["analyse", str(out / "mesh" / "grid.json"), "--fabrication", str(out / "fabrication"),
+                 "--config", str(toml), "--out", str(tmp_path / "ana")]) == 0
+    run_checks = json.loads((out / "analysis" / "checks.json").read_text())
+    cli_checks = json.loads((tmp_path / "ana" / "checks.json").read_text())
+    _same_numbers(run_checks, cli_checks, "checks")
+    assert run_checks["combinations"] and run_checks["deflection_limit"] > 0
+    # the deflection limit is the distance between the two farthest supports (in plan) / 200
+    sup = np.asarray(design.trimmed.supports)[:, :2]
+    span = max(np.linalg.norm(p - q) for p in sup for q in sup)
+    assert cli_checks["deflection_limit"] == pytest.approx(span / 200.0, rel=1e-12)
+    # the built members and connector masses are what is analysed: a fabrication without outline
+    # members or without connector mass gives other checks
+    assert main(["analyse", str(out / "mesh" / "grid.json"), "--config", str(toml), "--out",
+                 str(tmp_path / "light"), "--connector-mass", "0"]) == 0
+    light = json.loads((tmp_path / "light" / "checks.json").read_text())
+    assert light["combinations"][0]["max_displacement"] != pytest.approx(
+        run_checks["combinations"][0]["max_displacement"], rel=1e-6)
+    # options of the built members are refused next to a fabrication folder (they come from it)
+    assert main(["analyse", str(out / "mesh" / "grid.json"), "--fabrication", str(out / "fabrication"),
+                 "--out", str(tmp_path / "x"), "--bracing", "none"]) == 2
