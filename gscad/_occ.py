@@ -9,6 +9,7 @@ must be called before ``MaxCurvature``). Other modules import plain, version-sta
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import tempfile
 from typing import Iterable, Iterator, Sequence
@@ -56,6 +57,7 @@ __all__ = [
     "arr1_int",
     "list_of_shapes",
     "as_face",
+    "as_edge",
     "bspline_surface",
     "nurbs_face",
     "bspline_arrays",
@@ -130,9 +132,31 @@ def as_face(shape: TopoDS_Shape) -> TopoDS_Face:
     return TopoDS.Face(shape)
 
 
+def as_edge(shape: TopoDS_Shape):
+    """Downcast a shape to an edge (``TopoDS.Edge``; ``Edge_s`` is gone on 8.0)."""
+    return TopoDS.Edge(shape)
+
+
 def box_corners(box) -> tuple[np.ndarray, np.ndarray]:
     """Bnd_Box → (min (3,), max (3,)). ``Bnd_Box.Get`` is broken on 8.0."""
     return np.array(box.CornerMin().Coord()), np.array(box.CornerMax().Coord())
+
+
+def _clamp_bounds(b: tuple[float, ...], own: tuple[float, ...], uper: bool, vper: bool,
+                  rtol: float = 1e-6) -> tuple[float, ...]:
+    """(u0, u1, v0, v1) pulled back onto a non-periodic surface's own range when they exceed it by
+    at most ``rtol`` of the span (CAD faces whose pcurves overshoot their surface by round-off)."""
+    out = list(b)
+    for k, periodic in ((0, uper), (2, vper)):
+        lo, hi = own[k], own[k + 1]
+        if periodic or not (math.isfinite(lo) and math.isfinite(hi)):
+            continue
+        tol = rtol * max(hi - lo, 1e-12)
+        if lo - tol <= out[k] < lo:
+            out[k] = lo
+        if hi < out[k + 1] <= hi + tol:
+            out[k + 1] = hi
+    return tuple(out)
 
 
 def bspline_surface(surface: Geom_Surface, bounds: tuple[float, float, float, float] | None = None):
@@ -144,8 +168,8 @@ def bspline_surface(surface: Geom_Surface, bounds: tuple[float, float, float, fl
         raise GeometryError("the face has no underlying surface")
     s = surface
     if bounds is not None:
-        b = tuple(float(x) for x in bounds)
         own = s.Bounds()
+        b = _clamp_bounds(tuple(float(x) for x in bounds), own, s.IsUPeriodic(), s.IsVPeriodic())
         if not all(np.isclose(b, own, rtol=0, atol=1e-12)):
             s = Geom_RectangularTrimmedSurface(s, b[0], b[1], b[2], b[3])
     if isinstance(s, Geom_BSplineSurface):

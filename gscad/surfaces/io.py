@@ -3,7 +3,11 @@
 STEP and IGES are read through an XCAF document, so the names a CAD program gives its objects (STEP
 product names, IGES entity names) are available to choose a face. Lengths are converted to metres
 from the unit the file declares (a STEP file in millimetres gives a surface in metres); BREP files
-have no unit and are taken as metres. Rhino files (.3dm) need the ``rhino`` extra (rhino3dm).
+have no unit and are taken as metres; ``units=`` replaces the declared unit. Rhino files (.3dm) need
+the ``rhino`` extra (rhino3dm); their faces keep their trims (outer loop and holes).
+
+Every face is listed (:func:`list_faces`) with its kind, trimmed area and unit; one that cannot be
+used is refused when it is read, with a one-line InputError saying why.
 
 Writing: STEP (in millimetres, as CAD programs expect; converted back to metres on reading) and BREP
 (the native OpenCascade format, exact). Files are written atomically: a temporary file in the same
@@ -12,57 +16,101 @@ folder replaced into place, so a failed write never leaves half a file.
 
 from __future__ import annotations
 
+import math
 import os
-import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from OCP.BRep import BRep_Builder
+from OCP.BRep import BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Curve2d, BRepAdaptor_Surface
+from OCP.BRepGProp import BRepGProp
 from OCP.BRepTools import BRepTools
+from OCP.GeomAbs import GeomAbs_SurfaceType
+from OCP.GProp import GProp_GProps
 from OCP.IFSelect import IFSelect_ReturnStatus
-from OCP.STEPCAFControl import STEPCAFControl_Reader, STEPCAFControl_Writer
+from OCP.STEPCAFControl import STEPCAFControl_Writer
 from OCP.STEPControl import STEPControl_StepModelType
 from OCP.TCollection import TCollection_ExtendedString
 from OCP.TDataStd import TDataStd_Name
-from OCP.TDF import TDF_Label
-from OCP.TDocStd import TDocStd_Document
-from OCP.TopAbs import TopAbs_FACE, TopAbs_FORWARD
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_WIRE
 from OCP.TopExp import TopExp_Explorer
-from OCP.TopLoc import TopLoc_Location
-from OCP.TopoDS import TopoDS_Shape
-from OCP.XCAFApp import XCAFApp_Application
+from OCP.TopoDS import TopoDS_Face
 from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
 from gscad import _files, _occ
-from gscad.errors import ExportError, GscadError, InputError, MissingExtraError
+from gscad.errors import ExportError, GscadError, InputError
+from gscad.surfaces._io_xcaf import new_doc, not_readable, read_brep, read_xcaf
 from gscad.surfaces.surface import Surface
+from gscad.units import UNITS, check_size, scale_shape, unit_name, unit_scale
 
 __all__ = ["read_surface", "write_surface", "list_faces", "FaceInfo", "READ_SUFFIXES", "WRITE_SUFFIXES"]
 
 READ_SUFFIXES = (".step", ".stp", ".iges", ".igs", ".brep", ".3dm")
 WRITE_SUFFIXES = (".step", ".stp", ".brep")
 
-# metres per unit of a Rhino model (rhino3dm.UnitSystem names)
-_RHINO_UNITS = {
-    "Angstroms": 1e-10, "Nanometers": 1e-9, "Microns": 1e-6, "Millimeters": 1e-3, "Centimeters": 1e-2,
-    "Decimeters": 0.1, "Meters": 1.0, "Dekameters": 10.0, "Hectometers": 100.0, "Kilometers": 1e3,
-    "Microinches": 2.54e-8, "Mils": 2.54e-5, "Inches": 0.0254, "Feet": 0.3048, "Yards": 0.9144,
-    "Miles": 1609.344, "None": 1.0, "Unset": 1.0,
+_KINDS = {
+    GeomAbs_SurfaceType.GeomAbs_Plane: "plane", GeomAbs_SurfaceType.GeomAbs_Cylinder: "cylinder",
+    GeomAbs_SurfaceType.GeomAbs_Cone: "cone", GeomAbs_SurfaceType.GeomAbs_Sphere: "sphere",
+    GeomAbs_SurfaceType.GeomAbs_Torus: "torus", GeomAbs_SurfaceType.GeomAbs_BezierSurface: "bezier",
+    GeomAbs_SurfaceType.GeomAbs_BSplineSurface: "bspline",
+    GeomAbs_SurfaceType.GeomAbs_SurfaceOfRevolution: "revolution",
+    GeomAbs_SurfaceType.GeomAbs_SurfaceOfExtrusion: "extrusion",
+    GeomAbs_SurfaceType.GeomAbs_OffsetSurface: "offset",
 }
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 @dataclass(frozen=True)
 class FaceInfo:
-    """One face found in a file: its position, its name (may be empty) and how to make its Surface."""
+    """One face found in a file.
+
+    Attributes:
+        index: position in file order. name: '' when unnamed.
+        kind: its surface: 'bspline', 'bezier', 'plane', 'cylinder', 'cone', 'sphere', 'torus',
+            'revolution', 'extrusion', 'offset', 'other', or 'none' (a face without a surface).
+        area: m², of the trimmed face (NaN when it cannot be measured).
+        trimmed: the face's boundary is not just the four sides of its (u, v) box (holes, a curved
+            outline): the Surface is the whole box, :meth:`topods` keeps the trim.
+        unit: the unit the file's numbers were read in ('mm', 'in', …; the declared one or ``units=``;
+            'mm+in' when a STEP file mixes units), scale: metres per ``unit`` (NaN when mixed).
+        declared: the unit the file declares ('' for BREP or a .3dm without unit).
+    """
 
     index: int
     name: str
-    _make: Any  # () -> Surface
+    kind: str
+    area: float
+    trimmed: bool
+    unit: str
+    scale: float
+    declared: str
+    _face: TopoDS_Face | None = field(default=None, repr=False, compare=False)
+    _problem: str = field(default="", repr=False, compare=False)
+
+    def topods(self) -> TopoDS_Face:
+        """The trimmed face in metres on a B-spline surface: an analytic face converted exactly, so its
+        (u, v) are those of :meth:`surface` (InputError if unusable)."""
+        return self._convert(_occ.nurbs_face)
 
     def surface(self) -> Surface:
-        return self._make()
+        """The face's surface in metres, restricted to the face's (u, v) box, with the face's trim as
+        ``boundary`` (InputError if unusable)."""
+        return self._convert(lambda face: Surface.from_face(face, unit="m", warn_size=False))
+
+    def _convert(self, convert):
+        if self._face is None:
+            raise InputError(self._problem)
+        try:
+            return convert(self._face)
+        except InputError:
+            raise
+        except Exception as exc:  # OCC's Standard_Failure, GeometryError on odd data
+            raise InputError(f"face {self.index} ({self.kind}) could not be converted to a B-spline "
+                             f"surface ({_one_line(exc)}): export it as a NURBS surface") from exc
 
 
 # ------------------------------------------------------------------------------------------ checks
@@ -90,187 +138,59 @@ def _check_readable(path: str | Path) -> Path:
     return p
 
 
-def _not_readable(p: Path, kind: str) -> InputError:
-    return InputError(f"'{p}' is not a readable {kind} file: check that it was exported as {kind} "
-                      "(not renamed from another format) and is complete; export it again if needed")
+def _unit_label(scale: float) -> str:
+    """'mm' for 0.001 m, … ; '<x> m' for a unit without a short name."""
+    return next((k for k, v in UNITS.items() if math.isclose(v, scale, rel_tol=1e-9)), f"{scale:g} m")
 
 
-# ------------------------------------------------------------------------------------- XCAF (STEP, IGES)
-def _new_doc() -> TDocStd_Document:
-    doc = TDocStd_Document(TCollection_ExtendedString("XmlOcaf"))
-    XCAFApp_Application.GetApplication_s().NewDocument(TCollection_ExtendedString("MDTV-XCAF"), doc)
-    XCAFDoc_DocumentTool.SetLengthUnit_s(doc, 1.0)  # the document is in metres: readers convert into it
-    return doc
+# ---------------------------------------------------------------------------------- face properties
+def _is_trimmed(face: TopoDS_Face) -> bool:
+    """True unless the face is bounded by one wire lying on the sides of its (u, v) box."""
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    tu, tv = 1e-6 * max(u1 - u0, 1e-12), 1e-6 * max(v1 - v0, 1e-12)
+    wires = TopExp_Explorer(face, TopAbs_WIRE)
+    count = 0
+    while wires.More():
+        count += 1
+        wires.Next()
+    if count != 1:
+        return count > 1
+    edges = TopExp_Explorer(face, TopAbs_EDGE)
+    while edges.More():
+        edge = edges.Current()
+        edges.Next()
+        edge = _occ.as_edge(edge)
+        if BRep_Tool.Degenerated_s(edge):  # a pole of the surface
+            continue
+        curve = BRepAdaptor_Curve2d(edge, face)
+        uv = np.array([curve.Value(t).Coord()
+                       for t in np.linspace(curve.FirstParameter(), curve.LastParameter(), 7)])
+        u, v = uv[:, 0], uv[:, 1]
+        if not (np.all(abs(u - u0) < tu) or np.all(abs(u - u1) < tu)
+                or np.all(abs(v - v0) < tv) or np.all(abs(v - v1) < tv)):
+            return True
+    return False
 
 
-def _label_name(label: TDF_Label) -> str:
-    # FindAttribute on a label without a name crashes OCP 8.0 on XCAF sub-shape labels: ask first
-    if label.IsNull() or not label.IsAttribute(TDataStd_Name.GetID_s()):
-        return ""
-    attr = TDataStd_Name()
-    if label.FindAttribute(TDataStd_Name.GetID_s(), attr):
-        return attr.Get().ToExtString().strip()
-    return ""
-
-
-class _FaceNames:
-    """Names of faces keyed by their TShape: every located instance of a face finds the same name.
-
-    OCP hashes a shape by its TShape and location but compares Python wrappers by identity, so the
-    lookup hashes the unlocated face and confirms with ``IsPartner``.
-    """
-
-    def __init__(self) -> None:
-        self._buckets: dict[int, list[tuple[TopoDS_Shape, str]]] = {}
-
-    @staticmethod
-    def _hash(face: TopoDS_Shape) -> int:
-        return hash(face.Located(TopLoc_Location()).Oriented(TopAbs_FORWARD))
-
-    def set(self, face: TopoDS_Shape, name: str, overwrite: bool = True) -> None:
-        bucket = self._buckets.setdefault(self._hash(face), [])
-        for k, (f, _) in enumerate(bucket):
-            if f.IsPartner(face):
-                if overwrite:
-                    bucket[k] = (f, name)
-                return
-        bucket.append((face, name))
-
-    def get(self, face: TopoDS_Shape) -> str:
-        for f, name in self._buckets.get(self._hash(face), ()):
-            if f.IsPartner(face):
-                return name
-        return ""
-
-
-def _faces(shape: TopoDS_Shape) -> list[TopoDS_Shape]:
-    out = []
-    explorer = TopExp_Explorer(shape, TopAbs_FACE)
-    while explorer.More():
-        out.append(explorer.Current())
-        explorer.Next()
-    return out
-
-
-def _xcaf_faces(doc: TDocStd_Document) -> list[tuple[TopoDS_Shape, str]]:
-    """Every face of the document with the name of its product (or sub-shape label)."""
-    tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
-    names = _FaceNames()
-
-    def visit(label: TDF_Label, inherited: str) -> None:
-        name = _label_name(label) or inherited
-        if tool.IsAssembly_s(label):
-            comps = _occ.label_sequence()
-            tool.GetComponents_s(label, comps)
-            for i in range(1, comps.Length() + 1):
-                visit(comps.Value(i), name)
-        elif tool.IsReference_s(label):
-            ref = TDF_Label()
-            tool.GetReferredShape_s(label, ref)
-            visit(ref, _label_name(label) or name)
-        else:
-            for f in _faces(tool.GetShape_s(label)):
-                names.set(f, name, overwrite=False)
-            subs = _occ.label_sequence()
-            tool.GetSubShapes_s(label, subs)
-            for i in range(1, subs.Length() + 1):
-                sub_name = _label_name(subs.Value(i))
-                if sub_name:
-                    for f in _faces(tool.GetShape_s(subs.Value(i))):
-                        names.set(f, sub_name)
-
-    free = _occ.label_sequence()
-    tool.GetFreeShapes(free)
-    out = []
-    for i in range(1, free.Length() + 1):
-        label = free.Value(i)
-        visit(label, "")
-        for f in _faces(tool.GetShape_s(label)):  # located faces, in file order
-            out.append((f, names.get(f)))
-    return out
-
-
-def _read_xcaf(p: Path, kind: str) -> list[tuple[TopoDS_Shape, str]]:
-    if kind == "STEP":
-        reader = STEPCAFControl_Reader()
-    else:
-        from OCP.IGESCAFControl import IGESCAFControl_Reader
-
-        reader = IGESCAFControl_Reader()
-    reader.SetNameMode(True)
-    doc = _new_doc()
-    try:
-        with _occ.quiet():
-            status = reader.ReadFile(str(p))
-            ok = status == IFSelect_ReturnStatus.IFSelect_RetDone and reader.Transfer(doc)
-    except Exception as exc:  # Standard_Failure while parsing or transferring
-        raise _not_readable(p, kind) from exc
-    if not ok:
-        raise _not_readable(p, kind)
-    return _xcaf_faces(doc)
-
-
-def _read_brep(p: Path) -> list[tuple[TopoDS_Shape, str]]:
-    shape = TopoDS_Shape()
-    try:
-        with _occ.quiet():
-            ok = BRepTools.Read_s(shape, str(p), BRep_Builder())
-    except Exception as exc:
-        raise _not_readable(p, "BREP") from exc
-    if not ok or shape.IsNull():
-        raise _not_readable(p, "BREP")
-    return [(f, "") for f in _faces(shape)]
-
-
-# ------------------------------------------------------------------------------------------ Rhino
-def _rhino_nurbs(srf, scale: float) -> Surface:
-    """rhino3dm NurbsSurface → Surface (Rhino stores weighted control points and drops end knots)."""
-    from gscad.surfaces.builders import from_poles
-
-    nu, nv = srf.Points.CountU, srf.Points.CountV
-    hom = np.array([[(lambda q: (q.X, q.Y, q.Z, q.W))(srf.Points[i, j]) for j in range(nv)]
-                    for i in range(nu)], dtype=float)
-    weights = hom[..., 3]
-    poles = hom[..., :3] / weights[..., None] * scale
-    ku = [srf.KnotsU[k] for k in range(len(srf.KnotsU))]
-    kv = [srf.KnotsV[k] for k in range(len(srf.KnotsV))]
-    uknots = np.array([ku[0], *ku, ku[-1]])
-    vknots = np.array([kv[0], *kv, kv[-1]])
-    w = weights if srf.IsRational else None
-    return from_poles(poles, w, uknots, vknots, srf.OrderU - 1, srf.OrderV - 1)
-
-
-def _rhino_faces(p: Path) -> list[FaceInfo]:
-    try:
-        import rhino3dm
-    except ImportError as exc:
-        raise MissingExtraError("rhino3dm", "rhino", "Reading .3dm files") from exc
-    model = rhino3dm.File3dm.Read(str(p))
-    if model is None:
-        raise _not_readable(p, "Rhino .3dm")
-    unit = getattr(model.Settings.ModelUnitSystem, "name", "Meters")
-    scale = _RHINO_UNITS.get(unit, 1.0)
-    found: list[tuple[str, Any]] = []
-    for obj in model.Objects:
-        geom, name = obj.Geometry, (obj.Attributes.Name or "").strip()
-        if isinstance(geom, rhino3dm.Extrusion):
-            geom = geom.ToBrep(False)
-        if isinstance(geom, rhino3dm.Brep):
-            faces = [geom.Faces[k] for k in range(len(geom.Faces))]
-            for k, face in enumerate(faces):
-                label = name if len(faces) == 1 or not name else f"{name}[{k}]"
-                found.append((label, face.UnderlyingSurface()))
-        elif isinstance(geom, rhino3dm.Surface):
-            found.append((name, geom))
-    out = []
-    for k, (label, srf) in enumerate(found):
-        def make(srf=srf):
-            nurbs = srf.ToNurbsSurface() if not isinstance(srf, rhino3dm.NurbsSurface) else srf
-            if nurbs is None:
-                raise InputError(f"a surface of '{p.name}' has no NURBS form")
-            return _rhino_nurbs(nurbs, scale)
-        out.append(FaceInfo(k, label, make))
-    return out
+def _face_info(index: int, name: str, face: TopoDS_Face | None, problem: str, unit: str, scale: float,
+               declared: str) -> FaceInfo:
+    """Measure ``face`` (metres); a face OCC cannot measure is listed, with its problem kept for reading."""
+    kind, area, trimmed = "other", math.nan, False
+    if face is not None:
+        try:
+            if BRep_Tool.Surface_s(face) is None:
+                kind, face = "none", None
+                problem = (f"face {index} has no surface (only its boundary curves): "
+                           "export the face with its surface")
+            else:
+                kind = _KINDS.get(BRepAdaptor_Surface(face, False).GetType(), "other")
+                props = GProp_GProps()
+                BRepGProp.SurfaceProperties_s(face, props)
+                area = abs(props.Mass())
+                trimmed = _is_trimmed(face)
+        except Exception as exc:  # broken topology: listed, refused when read
+            face, problem = None, f"face {index} ({kind}) is broken ({_one_line(exc)}): repair or export it again"
+    return FaceInfo(index, name, kind, area, trimmed, unit, scale, declared, face, problem)
 
 
 # ----------------------------------------------------------------------------------------- public
@@ -290,24 +210,83 @@ def _display_names(raw: list[str]) -> list[str]:
     return out
 
 
-def list_faces(path: str | Path) -> list[FaceInfo]:
-    """The faces a file holds, in file order, with their names ('' when unnamed).
+def _override(units: str | float | None) -> float | None:
+    if units is None:
+        return None
+    try:
+        return unit_scale(units)
+    except InputError as exc:
+        raise InputError(f"units: {exc}") from exc
+
+
+def _faces_3dm(p: Path, override: float | None, units) -> list[tuple[str, TopoDS_Face | None, str, str, float, str]]:
+    from gscad.surfaces._io_rhino import read_3dm
+
+    entries, declared, declared_scale = read_3dm(p)
+    scale = declared_scale if override is None else override
+    unit = (declared or "m") if override is None else unit_name(units)
+    out = []
+    for k, (name, make) in enumerate(entries):
+        try:
+            face, problem = make(scale), ""
+        except GscadError as exc:
+            face, problem = None, f"face {k}: {_one_line(exc)}"
+        except Exception as exc:  # OCC could not rebuild the trims
+            face, problem = None, (f"face {k}: its trim loops could not be rebuilt "
+                                   f"({_one_line(exc)}): untrim or rebuild the face in Rhino")
+        out.append((name, face, problem, unit, scale, declared))
+    return out
+
+
+def _faces_occ(p: Path, override: float | None, units) -> list[tuple[str, TopoDS_Face | None, str, str, float, str]]:
+    suffix = p.suffix.lower()
+    if suffix == ".brep":
+        found, declared_scales, factor = read_brep(p), [], 1.0 if override is None else override
+        unit, scale, declared = ("m", 1.0, "") if override is None else (unit_name(units), override, "")
+    else:
+        kind = "STEP" if suffix in (".step", ".stp") else "IGES"
+        found, declared_scales = read_xcaf(p, kind)
+        declared_scales = declared_scales or [1e-3]  # no unit context: OCC reads millimetres
+        declared = "+".join(_unit_label(s) for s in declared_scales)
+        if override is None:
+            factor, unit = 1.0, declared
+            scale = declared_scales[0] if len(declared_scales) == 1 else math.nan
+        elif len(declared_scales) > 1:
+            raise InputError(f"'{p.name}' declares several length units ({declared}): units= cannot "
+                             "replace them all; omit units= (each part is converted from its own unit)")
+        else:
+            factor, unit, scale = override / declared_scales[0], unit_name(units), override
+    out = []
+    for k, (f, name) in enumerate(found):
+        face: TopoDS_Face | None = None
+        try:
+            face, problem = _occ.as_face(scale_shape(f, factor)), ""
+        except Exception as exc:
+            problem = f"face {k} could not be scaled to metres ({_one_line(exc)})"
+        out.append((name, face, problem, unit, scale, declared))
+    return out
+
+
+def list_faces(path: str | Path, units: str | float | None = None) -> list[FaceInfo]:
+    """The faces a file holds, in file order: name, kind, trimmed area (m²), unit.
+
+    Args:
+        path: a .step/.stp, .iges/.igs, .brep or .3dm file.
+        units: the unit of the numbers in the file: 'mm', 'cm', 'm', 'in', 'ft' (or metres per
+            unit); None (default): the unit the file declares (metres for BREP).
 
     Names come from STEP product names / sub-shape labels, IGES entity names or Rhino object
     names; a name shared by several faces (a solid's faces) becomes ``name[k]``.
+
+    Raises:
+        InputError: missing, empty or unreadable file, unknown extension, bad ``units``.
+        MissingExtraError: a .3dm file without rhino3dm installed (``pip install 'gscad[rhino]'``).
     """
+    override = _override(units)
     p = _check_readable(path)
-    suffix = p.suffix.lower()
-    if suffix == ".3dm":
-        return _rhino_faces(p)
-    if suffix in (".step", ".stp"):
-        found = _read_xcaf(p, "STEP")
-    elif suffix in (".iges", ".igs"):
-        found = _read_xcaf(p, "IGES")
-    else:
-        found = _read_brep(p)
-    names = _display_names([n for _, n in found])
-    return [FaceInfo(k, names[k], (lambda f=f: Surface.from_face(f, unit="m", warn_size=False))) for k, (f, _) in enumerate(found)]
+    rows = _faces_3dm(p, override, units) if p.suffix.lower() == ".3dm" else _faces_occ(p, override, units)
+    names = _display_names([r[0] for r in rows])
+    return [_face_info(k, names[k], *row[1:]) for k, row in enumerate(rows)]
 
 
 def _listing(faces: list[FaceInfo], limit: int = 20) -> str:
@@ -324,7 +303,7 @@ def _choose(faces: list[FaceInfo], face: int | str | None, p: Path) -> FaceInfo:
         if len(faces) == 1:
             return faces[0]
         raise InputError(f"'{p.name}' holds {len(faces)} faces ({_listing(faces)}): "
-                         "pass face=<index> or face='<name>' to choose one")
+                         "pass face=<index> or face='<name>' (--face on the command line) to choose one")
     if isinstance(face, (bool, np.bool_)) or not isinstance(face, (int, np.integer, str)):
         raise InputError(f"face must be an index (int) or a name (str), not {face!r}")
     if isinstance(face, str):
@@ -344,7 +323,8 @@ def _choose(faces: list[FaceInfo], face: int | str | None, p: Path) -> FaceInfo:
     return faces[k]
 
 
-def read_surface(path: str | Path, face: int | str | None = None) -> Surface:
+def read_surface(path: str | Path, face: int | str | None = None,
+                 units: str | float | None = None) -> Surface:
     """Read a design surface from a .step/.stp, .iges/.igs, .brep or .3dm file.
 
     Args:
@@ -352,28 +332,31 @@ def read_surface(path: str | Path, face: int | str | None = None) -> Surface:
         face: which face when the file holds several: its index in file order (int) or its name
             (str: STEP product name, IGES entity name, Rhino object name; see :func:`list_faces`).
             With several faces and ``face=None`` an InputError lists them.
+        units: the unit of the numbers in the file ('mm', 'cm', 'm', 'in', 'ft'), replacing the
+            declared one; None: the file's unit (metres for BREP).
 
     Returns:
-        The face's surface as a Surface, trimmed to the face's parameter bounds (STEP, IGES, BREP) or
-        the untrimmed NURBS surface (.3dm). Rational surfaces stay exact (a sphere stays a sphere).
+        The face's surface in metres, restricted to the face's (u, v) box (the trim itself is on
+        ``list_faces(path)[k].topods()``). Analytic surfaces (planes, cylinders, spheres, …) are
+        converted exactly to rational B-splines (a sphere stays a sphere).
 
     Raises:
-        InputError: missing, empty or unreadable file, unknown extension, no face, bad ``face``.
+        InputError: missing, empty or unreadable file, unknown extension, no face, bad ``face`` or
+            ``units``, a face that cannot be converted (the message says why).
         MissingExtraError: a .3dm file without rhino3dm installed (``pip install 'gscad[rhino]'``).
+
+    Warns:
+        UserWarning: the surface is smaller than 1 m or larger than 1 km across (a unit mix-up?).
     """
-    faces = list_faces(path)
-    chosen = _choose(faces, face, Path(path))
+    p = Path(path)
+    chosen = _choose(list_faces(path, units), face, p)
     try:
         srf = chosen.surface()
-    except GscadError:
-        raise
-    except Exception as exc:
-        raise InputError(f"face {chosen.index} of '{Path(path).name}' could not be converted to a "
-                         f"B-spline surface ({exc}); export it as a NURBS surface") from exc
-    if srf.size < 0.05:
-        warnings.warn(f"the surface read from '{Path(path).name}' is only {srf.size:.3g} m across: if the "
-                      "model was drawn in metres but the file says millimetres, scale it (gscad works in m)",
-                      stacklevel=2)
+    except InputError as exc:
+        raise InputError(f"'{p.name}': {exc}") from exc
+    check_size(srf.size, chosen.scale if math.isfinite(chosen.scale) else 1.0,
+               f"the surface read from '{p.name}'",
+               hint="pass units='{other}' (--units {other}) if it was drawn in {drawn}")
     return srf
 
 
@@ -410,7 +393,7 @@ def write_surface(surface: Surface, path: str | Path, *, name: str = "surface") 
             raise ExportError(f"OpenCascade could not write the BREP file '{p}'")
 
     def write_step(tmp: str) -> None:
-        doc = _new_doc()
+        doc = new_doc()
         tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
         label = tool.AddShape(face, False)
         TDataStd_Name.Set_s(label, TCollection_ExtendedString(str(name)))

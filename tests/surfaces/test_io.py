@@ -100,10 +100,15 @@ def test_iges_units_are_converted_to_metres(tmp_path, patch):
     writer.AddShape(patch.to_topods())
     writer.ComputeModel()
     assert writer.Write(str(path))
-    with pytest.warns(UserWarning, match="millimetres"):
+    with pytest.warns(UserWarning, match=r"0.00724 m across \(read as mm\).*units='m' \(--units m\)"):
         back = sio.read_surface(path)
     u, v = _random_uv(patch)
     assert np.abs(back.evaluate(u, v) - patch.evaluate(u, v) / 1000).max() < 1e-12
+    info = sio.list_faces(path)[0]
+    assert (info.unit, info.scale, info.declared) == ("mm", 1e-3, "mm")
+    # units='m' replaces the declared unit: the numbers 6 x 4 are metres again, no warning
+    exact = sio.read_surface(path, units="m")
+    assert np.abs(exact.evaluate(u, v) - patch.evaluate(u, v)).max() < 1e-9
 
 
 def test_write_is_quiet_and_atomic(tmp_path, patch, capfd, monkeypatch):
