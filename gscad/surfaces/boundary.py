@@ -48,21 +48,28 @@ class BoundaryCurve:
     t1: float
 
     @cached_property
-    def _splines(self) -> tuple[BSpline, BSpline]:
+    def _spline(self) -> BSpline:
+        """The curve in homogeneous coordinates (u w, v w, w)."""
         w = np.ones(len(self.poles)) if self.weights is None else self.weights
-        c = BSpline(self.knots, np.column_stack([self.poles * w[:, None], w]), self.degree, extrapolate=False)
-        return c, c.derivative()
+        return BSpline(self.knots, np.column_stack([self.poles * w[:, None], w]), self.degree, extrapolate=False)
 
-    def evaluate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Points and tangents at loop fractions s in [0, 1]: (uv (n, 2), d uv / ds (n, 2))."""
+    def evaluate(self, s: np.ndarray, second: bool = False):
+        """Points and derivatives at loop fractions s in [0, 1]: (uv (n, 2), d uv / ds (n, 2)), and
+        d² uv / ds² (n, 2) with ``second``."""
         s = np.clip(np.asarray(s, float), 0.0, 1.0)
         t = self.t0 + (self.t1 - self.t0) * s
         lo, hi = sorted((self.knots[self.degree], self.knots[-self.degree - 1]))
-        c, dc = self._splines
-        h, dh = c(np.clip(t, lo, hi)), dc(np.clip(t, lo, hi))
+        t = np.clip(t, lo, hi)
+        c = self._spline
+        h, dh = c(t), c(t, 1)
         uv = h[:, :2] / h[:, 2:]
-        duv = (dh[:, :2] - uv * dh[:, 2:]) / h[:, 2:] * (self.t1 - self.t0)
-        return uv, duv
+        duv = (dh[:, :2] - uv * dh[:, 2:]) / h[:, 2:]
+        k = self.t1 - self.t0
+        if not second:
+            return uv, duv * k
+        ddh = c(t, 2) if self.degree >= 2 else np.zeros_like(h)
+        dduv = (ddh[:, :2] - 2.0 * duv * dh[:, 2:] - uv * ddh[:, 2:]) / h[:, 2:]
+        return uv, duv * k, dduv * k * k
 
     def reversed(self) -> "BoundaryCurve":
         return BoundaryCurve(self.knots, self.degree, self.poles, self.weights, self.t1, self.t0)
@@ -105,6 +112,20 @@ class BoundaryCurve:
                           [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]).astype(float)
         a, b = bs.FirstParameter(), bs.LastParameter()
         return cls(knots, int(bs.Degree()), poles, weights, *((a, b) if t0 <= t1 else (b, a)))
+
+
+def _has_pcurves(face) -> bool:
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    ex = TopExp_Explorer(face, TopAbs_EDGE)
+    while ex.More():
+        if BRep_Tool.CurveOnSurface_s(TopoDS.Edge(ex.Current()), face, 0.0, 0.0) is None:
+            return False
+        ex.Next()
+    return True
 
 
 def _signed_area(uv: np.ndarray) -> float:
@@ -157,6 +178,16 @@ class FaceBoundary:
 
         shape = getattr(face, "wrapped", face)
         f = _occ.as_face(shape)
+        if not _has_pcurves(f):  # e.g. edges made on another handle of the surface: project them onto it
+            from OCP.ShapeFix import ShapeFix_Face
+
+            fix = ShapeFix_Face(f)
+            with _occ.quiet():
+                fix.Perform()
+            f = fix.Face()
+            if not _has_pcurves(f):
+                raise GeometryError("an edge of the face has no curve on its surface (pcurve) and OpenCascade "
+                                    "could not project it: re-export the face from the CAD program")
         outer = BRepTools.OuterWire_s(f)
         wires, ex = [], TopExp_Explorer(f, TopAbs_WIRE)
         while ex.More():
@@ -178,12 +209,12 @@ class FaceBoundary:
                 rev = (edge.Orientation() == TopAbs_REVERSED) != (f.Orientation() == TopAbs_REVERSED)
                 curve = BoundaryCurve.from_geom2d(pc, *((last, first) if rev else (first, last)))
                 loop.append(curve)
-                if not BRep_Tool.Degenerated_s(edge):
+                if not BRep_Tool.Degenerated_s(edge):  # 3D curve and pcurve share their parameter
                     c3 = BRepAdaptor_Curve(edge)
-                    ts = np.linspace(c3.FirstParameter(), c3.LastParameter(), 9)
+                    ts = np.linspace(first, last, 9)
                     xyz = scale * np.array([c3.Value(float(t)).Coord() for t in ts])
-                    on = surface.evaluate(*curve.evaluate(np.linspace(0, 1, 33))[0].T)
-                    gap = np.min(np.linalg.norm(xyz[:, None] - on[None], axis=-1), axis=1).max()
+                    uv = np.array([adaptor.Value(float(t)).Coord() for t in ts])
+                    gap = np.linalg.norm(xyz - surface.evaluate(uv[:, 0], uv[:, 1]), axis=1).max()
                     worst = max(worst, float(gap) - scale * BRep_Tool.Tolerance_s(edge))
                 we.Next()
             if loop:
@@ -191,7 +222,7 @@ class FaceBoundary:
         if not loops:
             raise GeometryError("the face has no boundary wire: it cannot give a cutting outline")
         limit = 1e-6 * max(surface.size, 1e-3) if tol is None else float(tol)
-        if worst > limit + 0.05 * (surface.size / 32):  # 33 samples: a chord of a 1/32 step at most
+        if worst > limit:
             raise GeometryError(f"the face's trim curves lie up to {worst:.3g} m off its surface: the face is "
                                 "not on the surface given (convert both with Surface.from_face)")
         return cls(surface, loops)
@@ -206,6 +237,23 @@ class FaceBoundary:
     def loop_points(self, k: int, n: int = _SAMPLES) -> np.ndarray:
         """(u, v) samples of loop k, n per curve, in order, the loop's start not repeated: (m, 2)."""
         return np.vstack([c.evaluate(np.linspace(0, 1, n + 1)[:-1])[0] for c in self.loops[k]])
+
+    def loop_samples(self, k: int, spacing: float) -> np.ndarray:
+        """(u, v) points exactly on loop k, about ``spacing`` m apart along it in 3D, in order, the loop's
+        start not repeated: (m, 2), m >= 8."""
+        n = 512
+        frac = np.linspace(0.0, 1.0, n + 1)
+        uv = np.vstack([c.evaluate(frac)[0] for c in self.loops[k]])
+        xyz = self.surface.evaluate(uv[:, 0], uv[:, 1])
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xyz, axis=0), axis=1))])
+        key = np.concatenate([j + frac for j in range(len(self.loops[k]))])  # curve number + fraction
+        m = max(int(np.ceil(arc[-1] / spacing)), 8)
+        at = np.interp(np.linspace(0.0, arc[-1], m + 1)[:-1], arc, key)
+        j = np.minimum(at.astype(int), len(self.loops[k]) - 1)
+        out = np.empty((m, 2))
+        for c in np.unique(j):
+            out[j == c] = self.loops[k][c].evaluate(at[j == c] - c)[0]
+        return out
 
     @cached_property
     def _samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any]:
@@ -235,53 +283,68 @@ class FaceBoundary:
 
     def _project(self, p: np.ndarray, cid: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray,
                                                                            np.ndarray]:
-        """Gauss-Newton from fractions s on curves cid to the nearest curve point of each point p (n, 3):
-        (s (n,), distance (n,), uv of the curve point (n, 2))."""
-        def at(s: np.ndarray):
-            uv, duv = np.empty((len(p), 2)), np.empty((len(p), 2))
-            for c in np.unique(cid):
-                m = cid == c
-                uv[m], duv[m] = self.curves[c].evaluate(s[m])
-            d = self.surface.derivatives(uv[:, 0], uv[:, 1], 1)
-            r = d[:, 0, 0] - p
-            return uv, r, d[:, 1, 0] * duv[:, :1] + d[:, 0, 1] * duv[:, 1:], np.einsum("ij,ij->i", r, r)
+        """Newton (Gauss-Newton where the curvature term is not positive, with backtracking) from fractions
+        s on curves cid to the nearest curve point of each point p (n, 3): (s (n,), distance (n,), uv (n, 2))."""
+
+        def at(idx: np.ndarray, s: np.ndarray):
+            uv, d1, d2 = np.empty((len(idx), 2)), np.empty((len(idx), 2)), np.empty((len(idx), 2))
+            for c in np.unique(cid[idx]):
+                m = cid[idx] == c
+                uv[m], d1[m], d2[m] = self.curves[c].evaluate(s[m], second=True)
+            d = self.surface.derivatives(uv[:, 0], uv[:, 1], 2)
+            su, sv = d[:, 1, 0], d[:, 0, 1]
+            r = d[:, 0, 0] - p[idx]
+            dp = su * d1[:, :1] + sv * d1[:, 1:]
+            ddp = (d[:, 2, 0] * d1[:, :1] ** 2 + 2.0 * d[:, 1, 1] * d1[:, :1] * d1[:, 1:] + d[:, 0, 2] * d1[:, 1:] ** 2
+                   + su * d2[:, :1] + sv * d2[:, 1:])
+            gn = np.einsum("ij,ij->i", dp, dp)
+            h = gn + np.einsum("ij,ij->i", r, ddp)
+            h = np.where(h > 1e-3 * gn, h, gn)
+            step = np.where(h > 0, np.einsum("ij,ij->i", r, dp) / np.where(h > 0, h, 1.0), 0.0)
+            return uv, step, np.einsum("ij,ij->i", r, r)
 
         s = s.copy()
-        uv, r, dp, f = at(s)
+        everyone = np.arange(len(p))
+        uv, step, f = at(everyone, s)
+        active = everyone
         for _ in range(_REFINE):
-            den = np.einsum("ij,ij->i", dp, dp)
-            step = np.where(den > 0, np.einsum("ij,ij->i", r, dp) / np.where(den > 0, den, 1.0), 0.0)
-            for _halving in range(8):  # Gauss-Newton overshoots far from a tightly curved edge: backtrack
-                trial = np.clip(s - step, 0.0, 1.0)
-                uv_t, r_t, dp_t, f_t = at(trial)
-                worse = f_t > f
-                if not worse.any():
+            active = active[np.abs(step[active]) > 1e-14]
+            if active.size == 0:
+                break
+            todo, st = active, step[active].copy()
+            for _halving in range(10):  # far from a tightly curved edge a full step can overshoot: backtrack
+                trial = np.clip(s[todo] - st, 0.0, 1.0)
+                uv_t, step_t, f_t = at(todo, trial)
+                ok = f_t <= f[todo]
+                k = todo[ok]
+                s[k], uv[k], step[k], f[k] = trial[ok], uv_t[ok], step_t[ok], f_t[ok]
+                todo, st = todo[~ok], 0.5 * st[~ok]
+                if todo.size == 0:
                     break
-                step = np.where(worse, 0.5 * step, step)
-            ok = f_t <= f
-            s, uv, r, dp, f = (np.where(ok, trial, s), np.where(ok[:, None], uv_t, uv), np.where(ok[:, None], r_t, r),
-                               np.where(ok[:, None], dp_t, dp), np.where(ok, f_t, f))
+            step[todo] = 0.0  # no descent left: a minimum to rounding
         return s, np.sqrt(f), uv
 
     def _distance(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Nearest boundary point of points p (n, 3): (distance (n,), curve (n,), s (n,), uv (n, 2))."""
         xyz, cid, s, tree = self._samples
         _, idx = tree.query(p)
-        best_d = np.full(len(p), np.inf)
-        best_c, best_s, best_uv = cid[idx].copy(), s[idx].copy(), np.zeros((len(p), 2))
-        n = len(self.curves)
-        loop_of = self._loop_of
+        c0 = cid[idx]
+        s_, d_, uv_ = self._project(p, c0, s[idx])
+        # where the nearest point is a curve's end, the neighbouring curve of the loop may be nearer
         starts = np.concatenate([[0], np.cumsum([len(loop) for loop in self.loops])])
-        for shift in (0, -1, 1):  # the nearest sample's curve and its neighbours in the loop
-            c = cid[idx]
-            lp = loop_of[c]
-            size = starts[lp + 1] - starts[lp]
-            c = starts[lp] + (c - starts[lp] + shift) % size
-            s0 = s[idx] if shift == 0 else np.where(shift < 0, 1.0, 0.0) * np.ones(len(p))
-            ss, dd, uv = self._project(p, c % n, s0)
-            better = dd < best_d
-            best_d[better], best_c[better], best_s[better], best_uv[better] = dd[better], c[better], ss[better], uv[better]
-        return best_d, best_c, best_s, best_uv
+        for shift, end in ((-1, 0.0), (1, 1.0)):
+            at_end = np.flatnonzero(s_ == end)
+            if at_end.size == 0:
+                continue
+            lp = self._loop_of[c0[at_end]]
+            first, size = starts[lp], starts[lp + 1] - starts[lp]
+            c = first + (c0[at_end] - first + shift) % size
+            ss, dd, uv = self._project(p[at_end], c, np.full(at_end.size, 1.0 - end))
+            better = dd < d_[at_end]
+            k = at_end[better]
+            c0, s_ = c0.copy(), s_.copy()
+            c0[k], s_[k], d_[k], uv_[k] = c[better], ss[better], dd[better], uv[better]
+        return d_, c0, s_, uv_
 
     def signed_distance(self, xyz: Any) -> np.ndarray:
         """Signed distance of surface points to the trim, m: > 0 inside the face, 0 on its boundary.

@@ -416,13 +416,7 @@ def _cut_by_boundary(domain: Surface, boundary: FaceBoundary, spacing: float | N
     if not (np.isfinite(spacing) and spacing > 0):
         raise InputError(f"outline spacing {spacing} m must be > 0")
     face = boundary.to_topods()
-    uv = boundary.loop_points(0, 512)
-    xyz = domain.evaluate(uv[:, 0], uv[:, 1])
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(np.vstack([xyz, xyz[:1]]), axis=0), axis=1))])
-    n = max(int(np.ceil(arc[-1] / spacing)), 8)
-    at = np.linspace(0.0, arc[-1], n + 1)[:-1]
-    ring = np.vstack([uv, uv[:1]])
-    uv = np.column_stack([np.interp(at, arc, ring[:, 0]), np.interp(at, arc, ring[:, 1])])
+    uv = boundary.loop_samples(0, spacing)
     edges = [build123d.Edge(e) for e in _shapes(BRepTools.OuterWire_s(face), TopAbs_EDGE)]
     kept = build123d.Face(face)
     return Cut(domain=domain, cutting=boundary, face=kept, faces=[kept], outline_edges=edges,
