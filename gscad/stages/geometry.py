@@ -31,17 +31,15 @@ def shape(cfg: DesignConfig, surface: Any = None) -> ShapeResult:
     from gscad.surfaces import curvature_report, fair
 
     original = _read(cfg) if surface is None else surface
-    boundary = getattr(original, "boundary", None)  # Surface.boundary: a file face's trim (None: no trim)
+    boundary = original.boundary  # a file face's trim (FaceBoundary), None without one
     section, material = cfg.tube, cfg.material.material
     curvature = curvature_report(original, section, material)
     target, fairing, faired = original, None, None
     if cfg.surface.fair and not curvature.ok:
         target, fairing = fair(original, section, material)
-        faired = curvature_report(target, section, material)
-        # the trim follows the faired surface once FaceBoundary.on(surface) exists; until then it is kept as is
-        on = getattr(boundary, "on", None)
-        if callable(on):
-            boundary = on(target)
+        if boundary is not None:  # the same (u, v) loops on the faired surface (fairing moves poles only)
+            boundary = boundary.on(target)
+        faired = curvature_report(target, section, material, boundary=boundary)
     return ShapeResult(original, target, curvature, fairing, faired, boundary)
 
 

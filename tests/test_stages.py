@@ -1,0 +1,96 @@
+"""The stages of gscad.stages on their own: a CAD face is cut by its own trim by default, the design
+file's plane replaces it, and the declared results chain (each stage takes the previous one's)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeWire
+from OCP.BRepGProp import BRepGProp
+from OCP.BRepLib import BRepLib
+from OCP.Geom2d import Geom2d_Ellipse
+from OCP.gp import gp_Ax2d, gp_Dir2d, gp_Pnt2d
+from OCP.GProp import GProp_GProps
+
+from gscad import stages
+from gscad.config import CutSpec, DesignConfig
+from gscad.errors import InputError
+from gscad.surfaces import Plane, Surface
+
+
+@pytest.fixture(scope="module")
+def trimmed_face():
+    """A dome z = 6 - 0.04 (x² + 1.3 y²) over 20 x 20 m with an elliptic trim in its (u, v), as CAD
+    programs make them, and the trimmed face's area from OpenCascade (BRepGProp)."""
+    x = np.linspace(-10.0, 10.0, 7)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    srf = Surface.from_points(np.stack([X, Y, 6.0 - 0.04 * (X ** 2 + 1.3 * Y ** 2)], -1))
+    u0, u1, v0, v1 = srf.bounds
+    occ = srf.occ
+    ell = Geom2d_Ellipse(gp_Ax2d(gp_Pnt2d(0.5 * (u0 + u1), 0.5 * (v0 + v1)), gp_Dir2d(1.0, 0.0)),
+                         0.4 * (u1 - u0), 0.3 * (v1 - v0))
+    face = BRepBuilderAPI_MakeFace(occ, BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(ell, occ).Edge()).Wire(),
+                                   True).Face()
+    BRepLib.BuildCurves3d_s(face)
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(face, props, 1e-9)
+    return Surface.from_face(face, unit="m"), abs(props.Mass())
+
+
+def _config(**tables) -> DesignConfig:
+    data = {"surface": {"source": "face.step"}, "domain": {"extend": 1.0}, "mesh": {"pitch": 1.5},
+            "guides": {"mode": "given"}}
+    for k, v in tables.items():
+        data.setdefault(k, {}).update(v)
+    return DesignConfig.from_dict(data)
+
+
+def test_a_face_is_cut_by_its_own_trim_by_default(trimmed_face):
+    surface, area = trimmed_face
+    assert surface.boundary is not None
+    cfg = _config()
+    shaped = stages.shape(cfg, surface)
+    assert shaped.boundary is surface.boundary and shaped.target is surface and shaped.fairing is None
+    dom = stages.domain(cfg, shaped)
+    assert dom.spec == CutSpec("face")
+    # the kept part is the trimmed face: its area is OpenCascade's (to the cut's quadrature)
+    assert dom.cut.area == pytest.approx(area, rel=1e-4)
+    meshed = stages.mesh(cfg, dom)
+    sup = np.asarray(meshed.trimmed.supports)
+    assert len(sup) > 10
+    # every support is on the trim: signed distance 0 (the bars are cut exactly on it)
+    assert np.abs(shaped.boundary.signed_distance(sup)).max() < 1e-6
+
+
+def test_the_design_files_plane_replaces_the_trim(trimmed_face):
+    surface, _ = trimmed_face
+    cfg = _config(domain={"cut": "z=4"})
+    dom = stages.domain(cfg, stages.shape(cfg, surface))
+    assert dom.cutting == Plane(z=4.0)
+    meshed = stages.mesh(cfg, dom)
+    assert np.abs(np.asarray(meshed.trimmed.supports)[:, 2] - 4.0).max() < 1e-6
+    # a face without a trim has no boundary to cut by: the error says what to give
+    bare = Surface.from_points(surface.poles)
+    with pytest.raises(InputError, match="domain.cut = 'z=HEIGHT'"):
+        stages.domain(_config(), stages.shape(_config(), bare))
+
+
+def test_the_stages_chain_and_the_span_is_between_supports(trimmed_face):
+    surface, _ = trimmed_face
+    cfg = _config(domain={"cut": "z=4"}, fabrication={"bracing": "quad-x"}, analysis={"nonlinear_factors": []},
+                  loads={"connector_mass": 2.0})
+    meshed = stages.mesh(cfg, stages.domain(cfg, stages.shape(cfg, surface)))
+    built = stages.fabricate(cfg, meshed.trimmed)
+    assert built.fabrication.bracing is built.bracing and built.bracing.pattern == "quad-x"
+    assert built.connector_mass == 2.0 and built.layer_offset == cfg.fabrication.layer_offset
+    result = stages.analyse(cfg, meshed.trimmed, built)
+    # the plane z = 4 cuts the dome z = 6 - 0.04 (x² + 1.3 y²) on the ellipse x² + 1.3 y² = 50: the two
+    # farthest supports are about 2 sqrt(50) = 14.1 m apart in plan (on the long axis; the bars reach it
+    # only at their cut points, so a little less)
+    assert result.span == pytest.approx(2 * math.sqrt(50.0), rel=0.03)
+    assert result.deflection_limit == pytest.approx(result.span / 200.0, rel=1e-12)
+    assert result.checks is not None and result.checks.deflection_limit == result.deflection_limit
+    braces = [k for k in result.model.kinds if k == "brace"]
+    assert len(braces) == len(built.bracing.members) and result.braces_not_analysed == []
