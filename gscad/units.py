@@ -83,18 +83,15 @@ def unit_name(unit: Any) -> str:
 def input_unit(shape: Any, unit: Any = None) -> Any:
     """The unit a shape given to gscad is read in: ``unit`` when given, else the shape's convention.
 
-    ``unit=None``: 'm' for a raw OCC object (``TopoDS_Shape``, ``Geom_Geometry``: gscad's own
-    geometry, as ``to_topods()`` gives it), 'mm' for anything else (a build123d or cadquery shape,
-    which wraps its ``TopoDS_Shape`` on ``.wrapped``). A given ``unit`` is checked (InputError if bad).
+    ``unit=None``: 'mm' for a build123d or cadquery object (they wrap their OCC shape on
+    ``.wrapped``), 'm' for anything else: raw OCC objects (``TopoDS_Shape``, ``Geom_*``: gscad's own
+    geometry, as ``to_topods()`` gives it) and numpy arrays. A given ``unit`` is checked (InputError
+    if bad).
     """
     if unit is not None:
         unit_scale(unit)
         return unit
-    from OCP.Geom import Geom_Geometry
-    from OCP.Geom2d import Geom2d_Geometry
-    from OCP.TopoDS import TopoDS_Shape
-
-    return "m" if isinstance(shape, (TopoDS_Shape, Geom_Geometry, Geom2d_Geometry)) else "mm"
+    return "mm" if hasattr(shape, "wrapped") else "m"
 
 
 def check_size(size: float, unit: Any, what: str = "the shape", *, hint: str | None = None,

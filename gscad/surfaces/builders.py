@@ -20,6 +20,7 @@ from OCP.TopoDS import TopoDS, TopoDS_Shape
 from gscad import _occ
 from gscad.errors import GeometryError, InputError
 from gscad.surfaces.surface import Surface
+from gscad.units import check_size, input_unit, unit_scale
 
 __all__ = ["from_points", "from_poles", "from_wireframe", "from_boundary", "to_bspline_curve",
            "clamped_knots"]
@@ -203,13 +204,24 @@ def _geom_curve(curve: Geom_Curve, name: str) -> Geom_BSplineCurve:
     return out
 
 
-def to_bspline_curve(curve: Any, name: str = "curve") -> Geom_BSplineCurve:
-    """Any curve description → a new, non-periodic ``Geom_BSplineCurve``.
+def to_bspline_curve(curve: Any, name: str = "curve", unit: Any = None) -> Geom_BSplineCurve:
+    """Any curve description → a new, non-periodic ``Geom_BSplineCurve``, in metres.
 
-    curve: (n, 3) float points, m (interpolated by a C2 cubic B-spline through every point, chord-length
+    curve: (n, 3) float points (interpolated by a C2 cubic B-spline through every point, chord-length
     parameters); a build123d/cadquery ``Edge`` or ``Wire`` (a wire's edges are joined in order); a
     ``TopoDS_Edge``/``TopoDS_Wire``; or any bounded OCC ``Geom_Curve``.
+    unit: the curve's length unit ('mm', 'cm', 'm', 'in', 'ft' or metres per unit; see
+    :mod:`gscad.units`). Default: 'mm' for a build123d/cadquery Edge or Wire (their convention),
+    metres for arrays and raw OCC objects. The curve is scaled to metres (poles only).
     """
+    scale = unit_scale(input_unit(curve, unit))
+    out = _bspline_curve(curve, name)
+    if scale != 1.0:
+        out.Scale(gp_Pnt(0.0, 0.0, 0.0), scale)
+    return out
+
+
+def _bspline_curve(curve: Any, name: str) -> Geom_BSplineCurve:
     if isinstance(curve, Geom_Curve):
         return _geom_curve(curve, name)
     shape = getattr(curve, "wrapped", curve)
@@ -235,12 +247,12 @@ def to_bspline_curve(curve: Any, name: str = "curve") -> Geom_BSplineCurve:
     return _interpolate_points(curve, name)
 
 
-def _curve_list(curves: Any, label: str, minimum: int) -> list[Geom_BSplineCurve]:
+def _curve_list(curves: Any, label: str, minimum: int, unit: Any = None) -> list[Geom_BSplineCurve]:
     if isinstance(curves, np.ndarray) and curves.ndim == 3:
         curves = list(curves)
     if isinstance(curves, (str, bytes)) or not hasattr(curves, "__iter__"):
         raise InputError(f"{label}s must be a list of curves")
-    out = [to_bspline_curve(c, f"{label} {k}") for k, c in enumerate(curves)]
+    out = [to_bspline_curve(c, f"{label} {k}", unit) for k, c in enumerate(curves)]
     if len(out) < minimum:
         raise InputError(f"give at least {minimum} {label}s, got {len(out)}")
     return out
@@ -298,14 +310,23 @@ def _check_network(profiles: list, guides: list, tolerance: float) -> None:
                         f"trim or extend it to the outermost {olabel}s")
 
 
-def from_wireframe(profiles: Any, guides: Any, tolerance: float = 3e-4) -> Surface:
+def _check_drawn_size(srf: Surface, curves: list, unit: Any, what: str) -> None:
+    """The size warning of :func:`gscad.units.check_size` when some curve came in a unit (an explicit
+    ``unit`` or a build123d/cadquery shape, read as mm): arrays and OCC curves are gscad's metres."""
+    if unit is not None or any(hasattr(c, "wrapped") for c in curves):
+        check_size(srf.size, "mm" if unit is None else unit, what, stacklevel=4)
+
+
+def from_wireframe(profiles: Any, guides: Any, tolerance: float = 3e-4, unit: Any = None) -> Surface:
     """Gordon surface through a curve network: the outline and sections of the paper's Figs. 9-10.
 
     profiles, guides: two families of curves (each at least 2), every profile crossing every guide,
     the ends of each curve lying on the outermost curves of the other family (so the outline is the
     first and last profile and the first and last guide). Each curve is an (n, 3) float array of
-    points in m (interpolated), a build123d/cadquery Edge or Wire, or an OCC Geom curve.
-    tolerance: m, how far apart crossing curves may pass.
+    points (interpolated), a build123d/cadquery Edge or Wire, or an OCC Geom curve.
+    tolerance: m, how far apart crossing curves may pass (after conversion to metres).
+    unit: the curves' length unit (see :func:`to_bspline_curve`): by default build123d/cadquery
+    Edges and Wires are read in mm, arrays and OCC curves in metres; a given unit applies to all.
 
     The surface runs along the profiles in u and along the guides in v (``ocp_gordon``, the Gordon
     construction build123d's ``Face.make_gordon_surface`` uses). The network is checked first:
@@ -313,8 +334,8 @@ def from_wireframe(profiles: Any, guides: Any, tolerance: float = 3e-4) -> Surfa
     """
     if not tolerance > 0:
         raise InputError(f"tolerance {tolerance:g} m must be > 0")
-    pro = _curve_list(profiles, "profile", 2)
-    gui = _curve_list(guides, "guide", 2)
+    pro = _curve_list(profiles, "profile", 2, unit)
+    gui = _curve_list(guides, "guide", 2, unit)
     _check_network(pro, gui, float(tolerance))
     from ocp_gordon import interpolate_curve_network
 
@@ -325,7 +346,9 @@ def from_wireframe(profiles: Any, guides: Any, tolerance: float = 3e-4) -> Surfa
         raise GeometryError(
             f"the Gordon surface could not be built from the curve network ({type(exc).__name__}: {exc}); "
             "check that profiles and guides cross once each and do not overlap") from exc
-    return Surface(srf)
+    out = Surface(srf)
+    _check_drawn_size(out, [*profiles, *guides], unit, "the wireframe's surface")
+    return out
 
 
 # --------------------------------------------------------------------------------------- boundary
@@ -369,12 +392,13 @@ def _arrange_loop(curves: list[Geom_BSplineCurve], tol: float) -> list[Geom_BSpl
     return loop
 
 
-def from_boundary(curves: Any, tolerance: float = 1e-6) -> Surface:
+def from_boundary(curves: Any, tolerance: float = 1e-6, unit: Any = None) -> Surface:
     """Coons surface bounded by four curves forming a closed loop.
 
     curves: four curves (any order and orientation: they are arranged into a loop), each an (n, 3)
-    float array of points in m, a build123d Edge/Wire or an OCC Geom curve. Consecutive curves must
-    share their end points within ``tolerance`` m (the ends are snapped together).
+    float array of points, a build123d Edge/Wire or an OCC Geom curve. Consecutive curves must
+    share their end points within ``tolerance`` m (the ends are snapped together). unit: the curves'
+    length unit, as in :func:`from_wireframe` (build123d/cadquery shapes mm, arrays and OCC curves m).
     The boundary is reproduced exactly: u runs along the first curve, v from its start along the
     side that closes the loop. GeomFill's Coons style blends the sides with cubic (Hermite) functions,
     so four straight sides give S = a C1 + ... with weights 3t² - 2t³, not the bilinear patch.
@@ -386,7 +410,7 @@ def from_boundary(curves: Any, tolerance: float = 1e-6) -> Surface:
     if len(curves) != 4:
         raise InputError(f"from_boundary takes exactly 4 curves forming a closed loop, got {len(curves)}; "
                          "split or join boundary curves so there are four sides")
-    bs = [to_bspline_curve(c, f"boundary curve {k}") for k, c in enumerate(curves)]
+    bs = [to_bspline_curve(c, f"boundary curve {k}", unit) for k, c in enumerate(curves)]
     for k, c in enumerate(bs):
         if c.StartPoint().Distance(c.EndPoint()) <= tolerance:
             raise InputError(f"boundary curve {k} is closed or has zero length: give four open sides")
@@ -400,4 +424,6 @@ def from_boundary(curves: Any, tolerance: float = 1e-6) -> Surface:
     except Exception as exc:
         raise GeometryError(f"OpenCascade could not fill the boundary ({exc}); check that the four "
                             "curves form a simple closed loop") from exc
-    return Surface(srf)
+    out = Surface(srf)
+    _check_drawn_size(out, curves, unit, "the boundary's surface")
+    return out

@@ -110,18 +110,23 @@ class Surface:
         return from_poles(poles, weights, uknots, vknots, udegree, vdegree)
 
     @classmethod
-    def from_wireframe(cls, profiles: Any, guides: Any, tolerance: float = 3e-4) -> "Surface":
-        """Gordon surface through a curve network (the paper's wireframe, Figs. 9-10)."""
+    def from_wireframe(cls, profiles: Any, guides: Any, tolerance: float = 3e-4,
+                       unit: Unit | None = None) -> "Surface":
+        """Gordon surface through a curve network (the paper's wireframe, Figs. 9-10).
+
+        ``unit``: the curves' length unit; by default build123d/cadquery Edges and Wires are read in
+        mm, (n, 3) arrays and OCC curves in metres (see :func:`gscad.surfaces.builders.from_wireframe`).
+        """
         from gscad.surfaces.builders import from_wireframe
 
-        return from_wireframe(profiles, guides, tolerance=tolerance)
+        return from_wireframe(profiles, guides, tolerance=tolerance, unit=unit)
 
     @classmethod
-    def from_boundary(cls, curves: Any) -> "Surface":
-        """Coons surface bounded by four curves forming a closed loop."""
+    def from_boundary(cls, curves: Any, unit: Unit | None = None) -> "Surface":
+        """Coons surface bounded by four curves forming a closed loop (``unit`` as in from_wireframe)."""
         from gscad.surfaces.builders import from_boundary
 
-        return from_boundary(curves)
+        return from_boundary(curves, unit=unit)
 
     @classmethod
     def from_face(cls, face: Any, unit: Unit | None = None, *, warn_size: bool = True) -> "Surface":
@@ -173,11 +178,12 @@ class Surface:
         return srf
 
     @classmethod
-    def read(cls, path: str | Path, face: int | str | None = None) -> "Surface":
-        """Read a surface from .step/.stp/.iges/.igs/.brep/.3dm; ``face`` picks one by index or name."""
+    def read(cls, path: str | Path, face: int | str | None = None, units: str | float | None = None) -> "Surface":
+        """Read a surface from .step/.stp/.iges/.igs/.brep/.3dm; ``face`` picks one by index or name,
+        ``units`` overrides the unit the file declares; the face's trim comes as ``boundary``."""
         from gscad.surfaces.io import read_surface
 
-        return read_surface(path, face=face)
+        return read_surface(path, face=face, units=units)
 
     def write(self, path: str | Path) -> Path:
         """Write the surface as STEP or BREP (atomically). Returns the path written."""

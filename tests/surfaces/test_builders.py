@@ -171,9 +171,17 @@ def test_wireframe_accepts_edges_and_wires_like_build123d():
               bd.Edge(BRepBuilderAPI_MakeEdge(mid, 0.5 * (t0 + t1), t1).Edge())]
     wire_g = [edges_g[0], bd.Wire(halves), edges_g[2]]
     uu, vv = ref.sample_grid(11, 11)
-    from_edges = from_wireframe(edges_p, edges_g)
+    from_edges = from_wireframe(edges_p, edges_g, unit="m")  # edges drawn in metres (build123d's default: mm)
     assert np.abs(from_edges.evaluate(uu, vv) - ref.evaluate(uu, vv)).max() < 1e-9
-    from_wire = from_wireframe(edges_p, wire_g)
+    # the same network drawn in millimetres, read with the default for build123d shapes (mm)
+    def mm_edge(c):
+        c = c.Copy()
+        c.Scale(gp_Pnt(0, 0, 0), 1000.0)
+        return bd.Edge(BRepBuilderAPI_MakeEdge(c).Edge())
+
+    in_mm = from_wireframe([mm_edge(c) for c in prof], [mm_edge(c) for c in gui])
+    assert np.abs(in_mm.evaluate(uu, vv) - ref.evaluate(uu, vv)).max() < 1e-9
+    from_wire = from_wireframe(edges_p, wire_g, unit="m")
     _, near = ref.closest_point(from_wire.evaluate(uu, vv))
     assert np.abs(near - from_wire.evaluate(uu, vv)).max() < 1e-6
     # build123d's own Gordon face of the same edges is the same surface (independent wrapper)
