@@ -150,6 +150,8 @@ def _inside_fn(test: dict) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     from gscad.surfaces.cutting import cutting_from_dict
 
     cutting = cutting_from_dict(test["cutting"])
+    if test["type"] == "cut" and test["cutting"]["type"] == "face_boundary":  # on the domain: nodes' uv are its
+        return lambda xyz, uv: cutting.signed_distance(xyz, uv=uv)
     if test["type"] != "cut" or not test.get("dropped_uv"):
         return lambda xyz, uv: cutting.signed_distance(xyz)
     import shapely

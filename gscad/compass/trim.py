@@ -39,6 +39,14 @@ def _runs1(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
 
 
+def _signed(cutting, xyz: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Signed distance of domain points (xyz (..., 3), their uv (..., 2)) to the cutting surface; a face
+    boundary (its loops in the domain's (u, v)) takes the uv and skips its nearest-point search."""
+    if hasattr(cutting, "on_domain"):
+        return np.asarray(cutting.signed_distance(xyz, uv=uv), float)
+    return np.asarray(cutting.signed_distance(xyz), float)
+
+
 def segment_crossings(surface, cutting, uv_in: np.ndarray, uv_out: np.ndarray, *, tol: float = 1e-12,
                       max_iter: int = 200) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where the uv segments uv_in → uv_out (signed distance > 0 at uv_in, <= 0 at uv_out) cross the
@@ -51,7 +59,7 @@ def segment_crossings(surface, cutting, uv_in: np.ndarray, uv_out: np.ndarray, *
     def f(s: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         uv = uv_in[idx] + s[:, None] * duv[idx]
         xyz = surface.evaluate(uv[:, 0], uv[:, 1])
-        return np.asarray(cutting.signed_distance(xyz), float), xyz
+        return _signed(cutting, xyz, uv), xyz
 
     all_idx = np.arange(n)
     lo, hi = np.zeros(n), np.ones(n)
@@ -148,7 +156,7 @@ def _first_crossings(surface, cutting, uv_in: np.ndarray, uv_out: np.ndarray,
     whose signed distance becomes <= 0 at one of ``_SCAN`` equal steps (the end included)."""
     t = np.arange(1, _SCAN + 1) / _SCAN  # (s,)
     q = uv_in[:, None] + t[None, :, None] * (uv_out - uv_in)[:, None]  # (n, s, 2)
-    sd = np.asarray(cutting.signed_distance(surface.evaluate(q[..., 0], q[..., 1])), float)
+    sd = _signed(cutting, surface.evaluate(q[..., 0], q[..., 1]), q)
     below = sd <= 0
     hit = np.flatnonzero(below.any(axis=1))
     if hit.size == 0:
@@ -181,10 +189,12 @@ def trim_grid(grid: Grid, cutting: Any, *, islands: bool = False, tol: float = 1
                          f"not {type(cutting).__name__}")
     if grid.surface is None:
         raise InputError("trimming needs the grid's domain surface (grid.surface is None)")
+    if hasattr(cutting, "on_domain"):  # a face boundary: its loops on the grid's domain
+        cutting = cutting.on_domain(grid.surface)
     valid = grid.valid
     sd = np.full(grid.shape, np.nan)
     if valid.any():
-        sd[valid] = np.asarray(cutting.signed_distance(grid.nodes[valid]), float)
+        sd[valid] = _signed(cutting, grid.nodes[valid], grid.uv[valid])
     kept = valid & (sd > 0)
     if outline is not None and hasattr(outline, "inside") and kept.any():
         # only the Cut's kept piece(s): Cut.inside excludes the dropped pieces on the kept side

@@ -234,6 +234,18 @@ class FaceBoundary:
             raise InputError(f"FaceBoundary.on takes a gscad Surface, not {type(surface).__name__}")
         return FaceBoundary(surface, self.loops)
 
+    def on_domain(self, domain: Surface) -> "FaceBoundary":
+        """The loops on ``domain``, a surface that reproduces this boundary's surface on its (u, v) box (as
+        ``extend`` makes it): InputError when it does not."""
+        if domain is self.surface:
+            return self
+        uu, vv = self.surface.sample_grid(9, 9)
+        gap = float(np.max(np.linalg.norm(domain.evaluate(uu, vv) - self.surface.evaluate(uu, vv), axis=-1)))
+        if gap > 1e-6 * max(domain.size, 1e-3):
+            raise InputError(f"the face's boundary lies on another surface than the domain ({gap:.3g} m apart): "
+                             "make the domain with extend(surface, d) from the surface the face was read as")
+        return self.on(domain)
+
     def loop_points(self, k: int, n: int = _SAMPLES) -> np.ndarray:
         """(u, v) samples of loop k, n per curve, in order, the loop's start not repeated: (m, 2)."""
         return np.vstack([c.evaluate(np.linspace(0, 1, n + 1)[:-1])[0] for c in self.loops[k]])
@@ -346,7 +358,7 @@ class FaceBoundary:
             c0[k], s_[k], d_[k], uv_[k] = c[better], ss[better], dd[better], uv[better]
         return d_, c0, s_, uv_
 
-    def signed_distance(self, xyz: Any) -> np.ndarray:
+    def signed_distance(self, xyz: Any, uv: Any = None) -> np.ndarray:
         """Signed distance of surface points to the trim, m: > 0 inside the face, 0 on its boundary.
 
         The distance is in 3D to the nearest boundary curve (on ``surface``); the side is that of the
@@ -355,6 +367,8 @@ class FaceBoundary:
 
         Args:
             xyz: (..., 3) float, m: points on (or very near) ``surface``.
+            uv: (..., 2) float: their (u, v) on ``surface`` when known (a net's nodes): saves the
+                nearest-point search.
 
         Returns:
             (...,) float, m.
@@ -366,7 +380,7 @@ class FaceBoundary:
         p = p.reshape(-1, 3)
         if len(p) == 0:
             return np.zeros(shape)
-        uv_p = self.surface.closest_point(p)[0]
+        uv_p = self.surface.closest_point(p)[0] if uv is None else np.asarray(uv, float).reshape(-1, 2)
         dist, cid, s, uv_c = self._distance(p)
         tang = np.empty((len(p), 2))
         for c in np.unique(cid):

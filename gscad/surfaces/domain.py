@@ -234,6 +234,9 @@ class Cut:
 
     def signed_distance(self, u: Any, v: Any) -> np.ndarray:
         """Signed distance of S(u, v) to the cutting surface, m, (...,): > 0 on the kept side."""
+        if isinstance(self.cutting, FaceBoundary):  # its loops are in the domain's (u, v)
+            u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
+            return self.cutting.signed_distance(self.domain.evaluate(u, v), uv=np.stack([u, v], -1))
         return self.cutting.signed_distance(self.domain.evaluate(u, v))
 
     def inside(self, u: Any, v: Any) -> np.ndarray:
@@ -403,14 +406,7 @@ def _cut_by_boundary(domain: Surface, boundary: FaceBoundary, spacing: float | N
     outline its outer loop; holes are free edges (they are not in the outline)."""
     import build123d
 
-    src = boundary.surface
-    if src is not domain:  # the domain must reproduce the face's surface on its (u, v) box (as extend does)
-        uu, vv = src.sample_grid(9, 9)
-        gap = float(np.max(np.linalg.norm(domain.evaluate(uu, vv) - src.evaluate(uu, vv), axis=-1)))
-        if gap > 1e-6 * max(domain.size, 1e-3):
-            raise InputError(f"the face's boundary lies on another surface than the domain ({gap:.3g} m apart): "
-                             "make the domain with extend(surface, d) from the surface the face was read as")
-        boundary = boundary.on(domain)
+    boundary = boundary.on_domain(domain)
     scale = max(domain.size, 1e-3)
     spacing = scale / 200.0 if spacing is None else float(spacing)
     if not (np.isfinite(spacing) and spacing > 0):

@@ -199,3 +199,14 @@ def test_random_trims_give_a_net_inside_the_face(cx, cy, a, b, angle):
     assert len(trimmed.supports) > 0
     assert np.all(_states(c.face.wrapped, trimmed.grid.uv[trimmed.valid]) != TopAbs_OUT)
     assert np.abs(c.cutting.signed_distance(trimmed.supports)).max() < 1e-9
+
+
+def test_trim_by_the_boundary_itself_equals_trim_by_its_cut(case):
+    """Grid.trim(boundary) binds the loops to the grid's domain: the same supports as through cut()."""
+    srf, _, b = case
+    domain = extend(srf, 3.0)
+    u0, u1, v0, v1 = domain.bounds
+    grid = compass_mesh(domain, GuideCurves.geodesic(domain, (0.5 * (u0 + u1), 0.5 * (v0 + v1)), 0.2, 1.5), 1.0)
+    direct, via_cut = grid.trim(b), grid.trim(cut(domain, b))
+    np.testing.assert_array_equal(direct.valid, via_cut.valid)
+    np.testing.assert_allclose(np.sort(direct.supports, axis=0), np.sort(via_cut.supports, axis=0), rtol=0, atol=1e-9)
