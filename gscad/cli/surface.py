@@ -14,6 +14,9 @@ from gscad import _files
 from gscad.errors import ExportError, InputError
 
 _FILE_HELP = "Surface file (.step .iges .brep .3dm, or .json from Surface.to_dict) or 'demo'."
+_FACE_HELP = "Which face of a CAD file holding several: its index or its name (see 'gscad surface info')."
+_UNITS_HELP = "Unit of the numbers in a CAD file (mm, cm, m, in, ft), replacing the unit it declares."
+_CAD_SUFFIXES = (".step", ".stp", ".iges", ".igs", ".brep", ".3dm")
 
 
 class CheckFailed(Exception):
@@ -30,22 +33,46 @@ def register(app: typer.Typer) -> None:
     surface_app = typer.Typer(help="Inspect a design surface (FILE may be 'demo').", no_args_is_help=True)
 
     @surface_app.command("info")
-    def info(file: str = typer.Argument(..., help=_FILE_HELP)) -> None:
-        """Bounds, area, degrees and poles of a surface."""
-        srf = load_surface(file)
+    def info(
+        file: str = typer.Argument(..., help=_FILE_HELP),
+        face: Optional[str] = typer.Option(None, "--face", help=_FACE_HELP),
+        units: Optional[str] = typer.Option(None, "--units", help=_UNITS_HELP),
+    ) -> None:
+        """The faces a CAD file holds (kind, area, trim, unit); bounds, area, degrees and poles of one."""
+        if Path(file).suffix.lower() in _CAD_SUFFIXES:
+            from gscad.surfaces.io import list_faces
+
+            faces = list_faces(file, units)
+            typer.echo(f"file: {file}")
+            if faces:
+                typer.echo(f"unit: {_unit_line(faces[0], units)}")
+            typer.echo(f"faces: {len(faces)}")
+            if faces:
+                width = max(4, *(len(f.name) for f in faces))
+                typer.echo(f"  {'#':>4}  {'name':<{width}}  {'kind':<10}  {'area m2':>12}  trimmed")
+                for f in faces:
+                    typer.echo(f"  {f.index:>4}  {f.name or '-':<{width}}  {f.kind:<10}  {f.area:>12.6g}  "
+                               f"{'yes' if f.trimmed else 'no'}")
+            if face is None and len(faces) != 1:
+                if faces:
+                    typer.echo("choose a face with --face INDEX or --face NAME to see its surface")
+                return
+        srf = load_surface(file, face, units)
         u0, u1, v0, v1 = srf.bounds
         nu, nv = srf.poles.shape[:2]
         pts = srf.poles.reshape(-1, 3)
-        typer.echo(f"surface: {file}")
+        typer.echo(f"surface: {file}" + (f" (face {face})" if face is not None else ""))
         typer.echo(f"degrees: {srf.degrees[0]} x {srf.degrees[1]}{'  (rational)' if srf.is_rational else ''}")
         typer.echo(f"poles: {nu} x {nv}")
         typer.echo(f"parameters: u [{u0:.6g}, {u1:.6g}]  v [{v0:.6g}, {v1:.6g}]")
         typer.echo(f"box (poles): {pts.min(axis=0).round(4).tolist()} .. {pts.max(axis=0).round(4).tolist()}")
-        typer.echo(f"area: {srf.area():.4f} m2")
+        typer.echo(f"area: {srf.area():.4f} m2" + (" (untrimmed (u, v) box)" if file != "demo" else ""))
 
     @surface_app.command("curvature")
     def curvature(
         file: str = typer.Argument(..., help=_FILE_HELP),
+        face: Optional[str] = typer.Option(None, "--face", help=_FACE_HELP),
+        units: Optional[str] = typer.Option(None, "--units", help=_UNITS_HELP),
         tube: str = typer.Option("41.7x3.5", "--tube", help="Tube DIAMETERxWALL in mm."),
         E: Optional[float] = typer.Option(None, "--E", help="Young's modulus, Pa (default: GFRP, 25e9)."),
         sigma: Optional[float] = typer.Option(
@@ -73,7 +100,7 @@ def register(app: typer.Typer) -> None:
 
         section = Tube.parse(tube)
         material = make_material(E, sigma)
-        report = curvature_report(load_surface(file), section, material, parse_grid(samples), term)  # type: ignore[arg-type]
+        report = curvature_report(load_surface(file, face, units), section, material, parse_grid(samples), term)  # type: ignore[arg-type]
         typer.echo(report.summary())
         if png is not None:
             fig = report.plot(vmin=vmin, vmax=vmax, view=view)  # type: ignore[arg-type]
@@ -189,15 +216,35 @@ def write_json(data: dict, path: Path) -> Path:
     return _files.write_text(path, json.dumps(data, allow_nan=False))
 
 
-def load_surface(file: str):
-    """'demo' → the built-in demo target surface; a .json file → ``Surface.from_dict``; else read the file."""
-    from gscad.surfaces import Surface
+def _unit_line(face, units: str | None) -> str:
+    """'mm (declared by the file)', 'm (--units; the file declares mm)', 'm (BREP: no unit)'."""
+    if units is not None:
+        declared = f"the file declares {face.declared}" if face.declared else "the file declares none"
+        return f"{face.unit} (--units; {declared})"
+    if face.declared:
+        return f"{face.unit} (declared by the file)"
+    return f"{face.unit} (the file declares no unit; --units to choose)"
 
+
+def load_surface(file: str, face: int | str | None = None, units: str | None = None):
+    """'demo' → the built-in demo target surface; a .json file → ``Surface.from_dict``; else read the file.
+
+    ``face`` (an index, or a name; a string of digits is an index, as ``--face`` gives it) and ``units``
+    ('mm', 'cm', 'm', 'in', 'ft') apply to CAD files (:func:`gscad.surfaces.read_surface`).
+    """
+    from gscad.surfaces import Surface
+    from gscad.surfaces.io import read_surface
+
+    path = Path(file)
+    if file == "demo" or path.suffix.lower() == ".json":
+        for flag, value in (("--face", face), ("--units", units)):
+            if value is not None:
+                raise InputError(f"{flag} applies to CAD files (.step .iges .brep .3dm), not to "
+                                 f"{'the demo' if file == 'demo' else 'a .json surface (metres)'}: drop it")
     if file == "demo":
         from gscad.data import demo
 
         return demo.target_surface()
-    path = Path(file)
     if path.suffix.lower() == ".json":
         if not path.is_file():
             raise InputError(f"surface file {path} does not exist")
@@ -215,4 +262,6 @@ def load_surface(file: str):
             if isinstance(exc, InputError):
                 raise
             raise InputError(f"{path} is not a surface written by Surface.to_dict() ({exc!r})") from exc
-    return Surface.read(path)
+    if isinstance(face, str) and face.strip().lstrip("-").isdigit():
+        face = int(face)
+    return read_surface(path, face=face, units=units)
