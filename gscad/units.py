@@ -130,18 +130,27 @@ def check_size(size: float, unit: Any, what: str = "the shape", *, hint: str | N
 def scale_shape(shape: Any, factor: float) -> Any:
     """A copy of the ``TopoDS_Shape`` scaled by ``factor`` about the origin (geometry, not a location).
 
-    The copy is exact for B-splines (poles scaled, weights and knots kept); ``factor == 1`` returns
-    ``shape`` itself.
+    The copy is exact for B-splines (poles scaled, weights and knots kept); faces and edges come back
+    as ``TopoDS_Face`` / ``TopoDS_Edge``; ``factor == 1`` returns ``shape`` itself.
     """
     if factor == 1.0:
         return shape
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Transform
     from OCP.gp import gp_Pnt, gp_Trsf
 
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
+
+    from gscad import _occ
+
     trsf = gp_Trsf()
     trsf.SetScale(gp_Pnt(0.0, 0.0, 0.0), float(factor))
-    maker = BRepBuilderAPI_Transform(shape, trsf, True)
-    return maker.Shape()
+    out = BRepBuilderAPI_Transform(shape, trsf, True).Shape()
+    kind = out.ShapeType()  # keep the type a face or an edge came in with (build123d wants TopoDS_Face...)
+    if kind == TopAbs_FACE:
+        return _occ.as_face(out)
+    if kind == TopAbs_EDGE:
+        return _occ.as_edge(out)
+    return out
 
 
 def build123d_unit(unit: Any) -> Any:

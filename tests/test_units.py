@@ -54,11 +54,15 @@ def _occ_points(geom, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def _read_step_m(path) -> tuple[np.ndarray, np.ndarray, float, float]:
     """OCC's STEP reader converting to metres: (box min, box max, volume m³, edge length m)."""
-    reader = STEPControl_Reader()
-    Interface_Static.SetCVal_s("xstep.cascade.unit", "M")
-    assert reader.ReadFile(str(path)) == 1
-    reader.TransferRoots()
-    shape = reader.OneShape()
+    before = Interface_Static.CVal_s("xstep.cascade.unit")  # a global of OCC: build123d's reader uses it too
+    try:
+        Interface_Static.SetCVal_s("xstep.cascade.unit", "M")
+        reader = STEPControl_Reader()
+        assert reader.ReadFile(str(path)) == 1
+        reader.TransferRoots()
+        shape = reader.OneShape()
+    finally:
+        Interface_Static.SetCVal_s("xstep.cascade.unit", before)
     box = Bnd_Box()
     BRepBndLib.AddOptimal_s(shape, box, False, False)
     lo, hi = _occ.box_corners(box)
