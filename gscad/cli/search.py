@@ -9,6 +9,7 @@ from typing import Optional
 
 import typer
 
+from gscad.cli._options import DEFAULTS, apply, load_config
 from gscad.errors import InputError
 
 __all__ = ["register", "parse_range"]
@@ -62,15 +63,18 @@ def register(app: typer.Typer) -> None:
     @app.command("search")
     def search(
         file: str = typer.Argument(..., help="Domain surface file (.step .iges .brep .3dm) or 'demo'."),
-        pitch: float = typer.Option(1.0, "--pitch", help="Compass opening w (node spacing), m."),
+        pitch: float = typer.Option(DEFAULTS.mesh.pitch, "--pitch", help="Compass opening w (node spacing), m "
+                                                                         "[mesh.pitch]."),
         cut: Optional[str] = typer.Option(None, "--cut", help=_HELP["cut"]),
         extend: Optional[float] = typer.Option(None, "--extend", help=_HELP["extend"]),
-        trials: int = typer.Option(200, "--trials", help="Number of trials (scan + differential evolution)."),
+        trials: int = typer.Option(DEFAULTS.search.trials, "--trials",
+                                   help="Number of trials (scan + differential evolution) [search.trials]."),
         workers: Optional[int] = typer.Option(None, "--workers", help=_HELP["workers"]),
-        seed: int = typer.Option(0, "--seed", help="Seed (same seed, same result)."),
-        objective: str = typer.Option("max_utilisation", "--objective", help=_HELP["objective"]),
-        coverage: float = typer.Option(99.9, "--coverage", help="Smallest covered share of the target, %."),
-        locking: float = typer.Option(70.0, "--shear-limit", "--locking",
+        seed: int = typer.Option(DEFAULTS.search.seed, "--seed", help="Seed (same seed, same result) [search.seed]."),
+        objective: str = typer.Option(DEFAULTS.search.objective, "--objective", help=_HELP["objective"]),
+        coverage: float = typer.Option(100 * DEFAULTS.search.coverage, "--coverage",
+                                       help="Smallest covered share of the target, % [search.coverage, as a fraction]."),
+        locking: float = typer.Option(DEFAULTS.mesh.shear_limit_deg, "--shear-limit", "--locking",
                                       help="Largest shear angle before locking, degrees [mesh.shear_limit_deg]."),
         angle: Optional[str] = typer.Option(None, "--angle", help=_HELP["angle"]),
         crossing: Optional[str] = typer.Option(None, "--crossing", help=_HELP["crossing"]),
@@ -78,6 +82,8 @@ def register(app: typer.Typer) -> None:
         v: Optional[str] = typer.Option(None, "--v", help="Range of O's v, LOW,HIGH."),
         guides: str = typer.Option("geodesic", "--guides", help=_HELP["guides"]),
         tube: Optional[str] = typer.Option(None, "--tube", help=_HELP["tube"]),
+        material: str = typer.Option(DEFAULTS.material.name, "--material",
+                                     help="Tube material: gfrp or timber [material.name]."),
         progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help=_HELP["progress"]),
         out: Path = typer.Option(Path("best.json"), "--out", help=_HELP["out"]),
     ) -> None:
@@ -86,7 +92,7 @@ def register(app: typer.Typer) -> None:
         from gscad.compass.search import SearchSpace, search_guides
         from gscad.compass.search_plots import plot_best, plot_trials, save_figure
         from gscad.data import demo
-        from gscad.materials import Material, Tube
+        from gscad.materials import Tube
 
         spec = parse_cut(cut)
         if file == "demo":  # cover the kept piece of the demo's domain above --cut (default z = 0)
@@ -113,12 +119,13 @@ def register(app: typer.Typer) -> None:
                                      "target and its extension the domain)")
                 target = cutting
         section = demo.tube() if tube is None else Tube.parse(tube)
+        mat = apply(load_config(None), {"material.name": ("--material", material)}).material.material
         space = SearchSpace(u=_uv_range(u, "--u"), v=_uv_range(v, "--v"),
                             angle=parse_range(angle, "--angle", (0.0, math.pi / 2)),
                             crossing=parse_range(crossing, "--crossing", (math.pi / 2, math.pi / 2)),
                             kinds=tuple(k.strip().lower() for k in guides.split(",") if k.strip()))
         show = sys.stderr.isatty() if progress is None else progress
-        res = search_guides(domain, target, pitch, section, Material.gfrp(), space=space,
+        res = search_guides(domain, target, pitch, section, mat, space=space,
                             coverage_min=coverage / 100.0, locking_angle=math.radians(locking),
                             objective=objective, trials=trials, seed=seed, max_workers=workers, progress=show,
                             cutting=trim)

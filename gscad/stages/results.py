@@ -109,13 +109,19 @@ class FabricationResult:
             raise InputError(f"fabrication folder {folder}: unreadable file ({exc})") from exc
         return cls(None, bracing, float(cl.connector_mass), float(cl.layer_offset), cl.section, cl.material, folder)
 
-    def check_against(self, section: Section, material: Material) -> None:
-        """Warn when the analysis is given another tube or material than the one built."""
+    def check_against(self, section: Section, material: Material, snap: float) -> None:
+        """Warn when the analysis is given another tube or material than the one built, or snaps the
+        support stubs (``snap``, m) otherwise than the outline members were made for."""
+        where = "" if self.folder is None else f" in {self.folder}"
         if self.section != section or self.material != material:
-            warnings.warn(f"the fabrication{'' if self.folder is None else ' in ' + str(self.folder)} was made for "
-                          f"{self.section} in {self.material.name}, the analysis uses {section} in "
-                          f"{material.name}: give the same tube and material (--config or --tube/--material)",
-                          stacklevel=3)
+            warnings.warn(f"the fabrication{where} was made for {self.section} in {self.material.name}, the "
+                          f"analysis uses {section} in {material.name}: give the same tube and material "
+                          "(--config or --tube/--material)", stacklevel=3)
+        made = (self.bracing.info.get("outline") or {}).get("snap") if self.bracing is not None else None
+        if made is not None and abs(float(made) - snap) > 1e-9:
+            warnings.warn(f"the outline members of the fabrication{where} were made for support stubs snapped "
+                          f"below {made:g} m, the analysis snaps below {snap:g} m: give the same analysis.snap "
+                          "(--snap) to both", stacklevel=3)
 
 
 @dataclass

@@ -76,7 +76,7 @@ def analyse(cfg: DesignConfig, trimmed: Any, built: FabricationResult, *, design
     from gscad.analysis import StructuralModel, eurocode_loads, relax
 
     a, material = cfg.analysis, cfg.material.material
-    built.check_against(cfg.tube, material)
+    built.check_against(cfg.tube, material, a.snap * float(trimmed.pitch))
     bracing = built.bracing
     braces = [] if bracing is None else bracing.polylines()
     model = StructuralModel.from_grid(
