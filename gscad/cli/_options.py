@@ -31,7 +31,7 @@ def default(key: str) -> Any:
 
 def help_for(text: str, key: str) -> str:
     """An option's help: ``text`` and where its default comes from."""
-    return f"{text} [design file: {key}; default {default(key)}]"
+    return f"{text} (design file: {key}; default {default(key)})"
 
 
 def CONFIG_OPTION() -> Any:  # noqa: N802 - used like a constant in the signatures

@@ -77,10 +77,10 @@ def register(app: typer.Typer) -> None:
             "kg per coupler (without --fabrication).", "loads.connector_mass")),
         cladding: Optional[float] = typer.Option(None, "--cladding", help=help_for("Cladding, kg/m².", "loads.cladding")),
         snow: Optional[str] = typer.Option(None, "--snow", help="Snow (EN 1991-1-3): sk=kN/m²[,exposure=,thermal=] "
-                                                                 "or none [design file: loads.snow; default sk=0.45]."),
+                                                                 "or none (design file: loads.snow; default sk=0.45)."),
         wind: Optional[str] = typer.Option(None, "--wind", help="Wind (EN 1991-1-4): vb=m/s[,terrain=0|I|II|III|IV] "
-                                                                 "or none [design file: loads.wind; default vb=26, "
-                                                                 "terrain=III]."),
+                                                                 "or none (design file: loads.wind; default vb=26, "
+                                                                 "terrain=III)."),
         deflection_limit: Optional[float] = typer.Option(None, "--deflection-limit", help=help_for(
             "SLS deflection limit span / this (span: largest distance between two supports).",
             "analysis.deflection_limit")),
@@ -99,7 +99,7 @@ def register(app: typer.Typer) -> None:
         nonlinear: Optional[str] = typer.Option(None, "--nonlinear-factors", help=help_for(
             "Factors of the governing buckling combination solved nonlinearly, e.g. 1,1.5, or none.",
             "analysis.nonlinear_factors")),
-        gwa: Optional[Path] = typer.Option(None, "--gwa", help="GSA .gwa file of the erected model [default OUT/model.gwa]."),
+        gwa: Optional[Path] = typer.Option(None, "--gwa", help="GSA .gwa file of the erected model (default OUT/model.gwa)."),
     ) -> None:
         """Erect the grid (dynamic relaxation), load it (Eurocodes) and check stress, deflection, buckling."""
         from gscad import stages

@@ -49,15 +49,15 @@ def register(app: typer.Typer) -> None:
     def mesh(
         file: str = typer.Argument(..., help="Design surface file (.step .iges .brep .3dm, .json) or 'demo'."),
         config: Optional[Path] = CONFIG_OPTION(),
-        face: Optional[str] = typer.Option(None, "--face", help="Face of FILE (index or name) [surface.face]."),
-        units: Optional[str] = typer.Option(None, "--units", help="Length unit of FILE (mm, m, ...) [surface.units]."),
+        face: Optional[str] = typer.Option(None, "--face", help="Face of FILE (index or name) (design file: surface.face)."),
+        units: Optional[str] = typer.Option(None, "--units", help="Length unit of FILE (mm, m, ...) (design file: surface.units)."),
         fair: Optional[bool] = typer.Option(None, "--fair/--no-fair", help=help_for(
             "Fair curvature concentrations first.", "surface.fair")),
         extend: Optional[float] = typer.Option(None, "--extend", help=help_for(
             "The domain: FILE extended by this many metres on every side.", "domain.extend")),
         cut: Optional[str] = typer.Option(None, "--cut", help="Cutting outline: face, z=H or plane:px,py,pz,nx,ny,nz "
-                                                              "[design file: domain.cut; default face for a file, "
-                                                              "z=0 for the demo]."),
+                                                              "(design file: domain.cut; default face for a file, "
+                                                              "z=0 for the demo)."),
         pitch: Optional[float] = typer.Option(None, "--pitch", help=help_for(
             "Compass opening w (node spacing), m.", "mesh.pitch")),
         guides: Optional[str] = typer.Option(None, "--guides", help=help_for(
