@@ -373,7 +373,8 @@ def write_surface(surface: Surface, path: str | Path, *, name: str = "surface") 
     """Write ``surface`` as a STEP (.step/.stp, AP214, millimetres) or BREP (.brep) file, atomically.
 
     Args:
-        surface: the Surface to write (one untrimmed face).
+        surface: the Surface to write: one face, trimmed by ``surface.boundary`` when it has one (a face
+            read from CAD keeps its trim), else its whole (u, v) box.
         path: the file to write; missing folders are created; an existing file is replaced.
         name: the STEP product name (what :func:`read_surface` ``face=`` and CAD programs show).
 
@@ -384,7 +385,7 @@ def write_surface(surface: Surface, path: str | Path, *, name: str = "surface") 
         raise InputError(f"write_surface takes a gscad Surface, not {type(surface).__name__}")
     p = _file_path(path, WRITE_SUFFIXES, "write", f"Use one of {', '.join(WRITE_SUFFIXES)}")
     suffix = p.suffix.lower()
-    face = surface.to_topods()
+    face = surface.to_topods() if surface.boundary is None else surface.boundary.on(surface).to_topods()
 
     def write_brep(tmp: str) -> None:
         with _occ.quiet():
