@@ -27,8 +27,8 @@ from typing import Any, Union
 
 from gscad.errors import InputError
 
-__all__ = ["UNITS", "Unit", "unit_scale", "unit_name", "input_unit", "check_size", "scale_shape", "build123d_unit",
-           "PLAUSIBLE_SIZE"]
+__all__ = ["UNITS", "Unit", "unit_scale", "unit_name", "input_unit", "check_size", "scale_shape",
+           "build123d_unit", "PLAUSIBLE_SIZE"]
 
 #: metres per unit, by name
 UNITS: dict[str, float] = {

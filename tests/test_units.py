@@ -152,7 +152,8 @@ def test_face_drawn_in_mm_gives_a_surface_in_metres():
     np.testing.assert_allclose(srf.evaluate(u, v), expected, rtol=0, atol=1e-9 * srf.size)
 
 
-@pytest.mark.parametrize("unit, per_unit", [("cm", 0.01), ("m", 1.0), ("in", 0.0254), ("ft", 0.3048), (0.1, 0.1)])
+@pytest.mark.parametrize("unit, per_unit",
+                         [("cm", 0.01), ("m", 1.0), ("in", 0.0254), ("ft", 0.3048), (0.1, 0.1)])
 def test_face_in_other_units(unit, per_unit):
     geom, poles = _bspline_mm()  # the numbers, read in another unit
     with warnings.catch_warnings():
@@ -187,7 +188,8 @@ def test_round_trip_through_build123d_in_mm():
     # in metres on request, and to_face is the same face
     box_m = srf.to_face(unit="m").bounding_box()
     assert box_m.size.X == pytest.approx(18.0, abs=1e-6)
-    assert gscad.Surface.from_face(srf.to_face(unit="in"), unit="in").poles == pytest.approx(srf.poles, rel=1e-12)
+    in_inches = gscad.Surface.from_face(srf.to_face(unit="in"), unit="in")
+    np.testing.assert_allclose(in_inches.poles, srf.poles, rtol=1e-12, atol=0)
 
 
 def test_export_step_of_build123d_shapes_with_builds123d_default_unit(tmp_path, trimmed):
@@ -255,7 +257,8 @@ def test_cutting_faces_in_mm(trimmed):
 # -------------------------------------------------------------------------------------- plausibility
 def test_implausible_size_warns_with_the_unit_and_the_fix():
     face = bd.Face.make_rect(20, 10)  # 22.4 mm across: a gridshell drawn in metres, read as mm
-    with pytest.warns(UserWarning, match=r"0\.0224 m across \(read as mm\).*pass unit='m' if it was drawn in metres"):
+    with pytest.warns(UserWarning,
+                      match=r"0\.0224 m across \(read as mm\).*pass unit='m' if it was drawn in metres"):
         gscad.Surface.from_face(face)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -277,7 +280,8 @@ def test_check_size_bounds_and_file_hint():
         check_size(0.999, "m")
     # 1500 m read as inches is 59,055 units: millimetres would make it 59 m, the first plausible guess
     with pytest.warns(UserWarning, match=r"read as in\).*pass units='mm' \(--units mm\)"):
-        check_size(1500.0, "in", "the surface read from 'a.step'", hint="pass units={other!r} (--units {other})")
+        check_size(1500.0, "in", "the surface read from 'a.step'",
+                   hint="pass units={other!r} (--units {other})")
 
 
 def test_cadquery_faces_in_and_out_in_mm():
@@ -291,3 +295,23 @@ def test_cadquery_faces_in_and_out_in_mm():
     assert bb.xlen == pytest.approx(18000.0, rel=1e-9)
     back = gscad.Surface.from_face(out)
     np.testing.assert_allclose(back.poles, srf.poles, rtol=1e-12, atol=0)
+
+
+def test_gltf_of_a_build123d_shape_in_mm_is_in_metres(tmp_path):
+    import json
+    import struct
+
+    from gscad.fabrication import export_gltf
+
+    def extent(path):  # glTF is metres, Y up: the POSITION accessors' bounds
+        blob = path.read_bytes()
+        (n,) = struct.unpack("<I", blob[12:16])
+        doc = json.loads(blob[20:20 + n])
+        acc = [a for a in doc["accessors"] if a.get("type") == "VEC3" and "min" in a]
+        return np.max([a["max"] for a in acc], 0) - np.min([a["min"] for a in acc], 0)
+
+    box = bd.Box(1000, 2000, 3000)  # mm: 1 x 2 x 3 m
+    got = extent(export_gltf(box, tmp_path / "mm.glb", mesher="occ"))
+    np.testing.assert_allclose(np.sort(got), [1.0, 2.0, 3.0], rtol=1e-6)
+    got = extent(export_gltf(bd.Box(1, 2, 3), tmp_path / "m.glb", mesher="occ", unit="m"))
+    np.testing.assert_allclose(np.sort(got), [1.0, 2.0, 3.0], rtol=1e-6)

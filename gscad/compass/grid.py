@@ -333,7 +333,8 @@ class Grid:
         """
         import build123d as bd
 
-        return bd.Compound(children=_family_compounds(self.bars(), kind, unit_scale(unit)), label="compass_grid")
+        fams = _family_compounds(self.bars(), kind, unit_scale(unit))
+        return bd.Compound(children=fams, label="compass_grid")
 
     def __repr__(self) -> str:
         return (f"<Grid {self.shape[0]}x{self.shape[1]}, {self.n_nodes} nodes, pitch {self.pitch:g} m, "

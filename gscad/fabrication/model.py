@@ -85,7 +85,8 @@ class Fabrication:
         if flat:
             return flat_to_build123d(self.flat, layer_offset=self.layered.layer_offset, section=self.section,
                                      solids=solids, unit=unit)
-        return to_build123d(self.layered, bracing=self.bracing, section=self.section, solids=solids, unit=unit)
+        return to_build123d(self.layered, bracing=self.bracing, section=self.section, solids=solids,
+                            unit=unit)
 
     def to_cadquery(self, solids: bool = True, unit: Any = "mm"):
         """The erected gridshell as a cadquery Assembly drawn in ``unit`` (default 'mm', cadquery's

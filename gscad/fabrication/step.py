@@ -202,7 +202,8 @@ def to_build123d(model: Any, *, bracing: Any = None, section: Section | None = N
 
 
 def flat_to_build123d(flat: FlatGrid, *, layer_offset: float = 0.0, section: Section | None = None,
-                      solids: bool = True, supports: bool = True, label: str = "flat_grid", unit: Unit = "mm"):
+                      solids: bool = True, supports: bool = True, label: str = "flat_grid",
+                      unit: Unit = "mm"):
     """The flat grid as a build123d Compound: straight tubes on the ground, layer k at z = (k - 1/2) e.
 
     Drawn in ``unit`` (default 'mm', build123d's convention; see :func:`to_build123d`).
@@ -260,9 +261,9 @@ def export_step(model: Any, path: str | Path, *, bracing: Any = None, section: S
     is_shape = isinstance(model, bd.Shape)
     unit = ("mm" if is_shape else "m") if unit is None else unit
     file_unit = build123d_unit(unit)  # before building: a unit build123d cannot write fails at once
-    shape = model if is_shape else to_build123d(model, bracing=bracing, section=section, solids=solids,
-                                                supports=supports, layer_offset=layer_offset, progress=progress,
-                                                unit=unit)
+    shape = model if is_shape else to_build123d(
+        model, bracing=bracing, section=section, solids=solids, supports=supports, layer_offset=layer_offset,
+        progress=progress, unit=unit)
 
     def write(tmp: str) -> bool:
         with _occ.quiet():
@@ -274,8 +275,8 @@ def export_step(model: Any, path: str | Path, *, bracing: Any = None, section: S
 def export_step_flat(flat: FlatGrid, path: str | Path, *, layer_offset: float = 0.0, section: Section | None = None,
                      solids: bool = True) -> Path:
     """Write the flat grid (straight tubes on the ground, one z per layer) as STEP (metres). Returns the path."""
-    return export_step(flat_to_build123d(flat, layer_offset=layer_offset, section=section, solids=solids, unit="m"),
-                       path, unit="m")
+    shape = flat_to_build123d(flat, layer_offset=layer_offset, section=section, solids=solids, unit="m")
+    return export_step(shape, path, unit="m")
 
 
 def to_cadquery(model: Any, *, bracing: Any = None, section: Section | None = None, solids: bool = True,

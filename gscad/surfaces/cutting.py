@@ -282,7 +282,7 @@ class SurfaceCut:
         return _occ.as_face(face.Reversed()) if self.flip else face
 
     def to_face(self, unit: Unit = "mm") -> "build123d.Face":
-        """The cutting surface as a build123d Face in ``unit`` (default 'mm'), its normal towards the kept side."""
+        """The cutting surface as a build123d Face in ``unit`` (default 'mm'), normal towards the kept side."""
         import build123d
 
         face = self.surface.to_face(unit).wrapped
