@@ -99,6 +99,9 @@ def register(app: typer.Typer) -> None:
         nonlinear: Optional[str] = typer.Option(None, "--nonlinear-factors", help=help_for(
             "Factors of the governing buckling combination solved nonlinearly, e.g. 1,1.5, or none.",
             "analysis.nonlinear_factors")),
+        design_surface: Optional[str] = typer.Option(
+            None, "--design-surface", help="The surface built (e.g. shape/target.step of 'gscad run'), for the "
+                                           "deviation of the erected shape (default: the grid's own geometry)."),
         gwa: Optional[Path] = typer.Option(None, "--gwa", help="GSA .gwa file of the erected model (default OUT/model.gwa)."),
     ) -> None:
         """Erect the grid (dynamic relaxation), load it (Eurocodes) and check stress, deflection, buckling."""
@@ -136,7 +139,12 @@ def register(app: typer.Typer) -> None:
         trimmed = TrimmedGrid.load_json(grid)
         built = (stages.FabricationResult.load(fabrication) if fabrication is not None
                  else stages.fabricate(cfg, trimmed))
-        result = stages.analyse(cfg, trimmed, built)
+        surface = None
+        if design_surface is not None:
+            from gscad.cli.surface import load_surface
+
+            surface = load_surface(design_surface)
+        result = stages.analyse(cfg, trimmed, built, design_surface=surface)
         model, erected, material_ = result.model, result.erected, cfg.material.material
         files = write_analysis(result, out, gwa=gwa)
         typer.echo(f"model: {model.n_nodes} nodes, {model.n_elements} elements, {len(model.supports)} supports, "

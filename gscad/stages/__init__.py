@@ -26,12 +26,12 @@ from gscad.stages.structure import (
     choose_guides,
     fabricate,
     nonlinear_path,
-    support_span,
+    trimmed_span,
     unbraced_cut_cells,
 )
 
 __all__ = [
     "ShapeResult", "DomainResult", "MeshResult", "FabricationResult", "AnalysisResult", "StructuralChoice",
     "ReportResult", "shape", "domain", "mesh", "mesh_guides", "given_guides", "fabricate", "analyse",
-    "choose_guides", "report", "check_margin", "nonlinear_path", "unbraced_cut_cells", "support_span",
+    "choose_guides", "report", "check_margin", "nonlinear_path", "unbraced_cut_cells", "trimmed_span",
 ]

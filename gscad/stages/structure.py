@@ -15,7 +15,7 @@ from gscad.errors import GscadError, InputError, MeshingError
 from gscad.stages.results import AnalysisResult, DomainResult, FabricationResult, MeshResult, StructuralChoice
 
 __all__ = ["fabricate", "analyse", "choose_guides", "check_margin", "nonlinear_path", "unbraced_cut_cells",
-           "support_span"]
+           "trimmed_span"]
 
 
 def fabricate(cfg: DesignConfig, trimmed: Any) -> FabricationResult:
@@ -36,8 +36,9 @@ def fabricate(cfg: DesignConfig, trimmed: Any) -> FabricationResult:
                              fab.section, cfg.material.material)
 
 
-def support_span(trimmed: Any) -> float:
-    """The span of the deflection check: the largest plan distance between two supports, m."""
+def trimmed_span(trimmed: Any) -> float:
+    """The span of the deflection check: the largest plan (x, y) distance between two supports of the
+    trimmed net (its cut points, where the bars meet the cutting outline), m."""
     import numpy as np
 
     pts = np.asarray(trimmed.supports, dtype=float)
@@ -49,10 +50,12 @@ def support_span(trimmed: Any) -> float:
 
 def _checks(cfg: DesignConfig, model: Any, erected: Any, loads: Any, deflection_limit: float,
             design_surface: Any = None) -> Any:
-    """The one call of gscad.analysis.check of the chain (Design and ``gscad analyse``).
+    """The one call of gscad.analysis.check of the chain (Design, ``gscad run`` and ``gscad analyse``):
+    every limit comes from ``[analysis]``, the deflection limit from the span of the supports.
 
     ``design_surface``: the surface built (ShapeResult.target), for the deviation check of the erected
-    shape (None when the analysis is run on a grid file alone).
+    shape (None when the analysis is run on a grid file alone); the checks of gscad.analysis that
+    take it (and its limit) are passed here.
     """
     from gscad.analysis import check
 
@@ -71,7 +74,7 @@ def analyse(cfg: DesignConfig, trimmed: Any, built: FabricationResult, *, design
     ``analysis.snap`` x pitch anchored at their last node, and (``analysis.prune``) dangling parts and
     corner knees of two bars dropped. The two bracing layers of "both" are not modelled apart: every
     member is a chain of the grid nodes it joins, pinned there with the bars.
-    The deflection limit is ``support_span(trimmed) / analysis.deflection_limit``.
+    The deflection limit is ``trimmed_span(trimmed) / analysis.deflection_limit``.
     """
     from gscad.analysis import StructuralModel, eurocode_loads, relax
 
@@ -99,7 +102,7 @@ def analyse(cfg: DesignConfig, trimmed: Any, built: FabricationResult, *, design
         model, sk=None if snow is None else snow.sk * 1e3 * snow.exposure * snow.thermal,
         vb=None if wind is None else wind.vb, terrain="III" if wind is None else wind.terrain,
         connector_mass=built.connector_mass, cladding=cfg.loads.cladding, nodes=erected.nodes)
-    span = support_span(trimmed)
+    span = trimmed_span(trimmed)
     limit = span / a.deflection_limit
     result = AnalysisResult(model, erected, loads, None, [], unbraced, missing, outline, span, limit)
     if erected.converged:
