@@ -175,7 +175,7 @@ class _Section:
 class SurfaceConfig(_Section):
     source: str = "demo"  #: "demo" or a path to .step/.stp/.iges/.igs/.brep/.3dm (relative to the file)
     face: Union[int, str, None] = None  #: which face when the file holds several (index or name)
-    units: Optional[str] = None  #: length unit of the file ("mm", "m", ...; default: the file's own)
+    units: Union[str, float, None] = None  #: length unit of the file ("mm", "m", ... or metres per unit; default: the file's own)
     fair: bool = False  #: smooth curvature concentrations before meshing (Eq. 2)
 
 

@@ -85,8 +85,12 @@ def register(app: typer.Typer) -> None:
         cfg.surface.source = source_of(file)
         cfg.guides.mode = "given"
         face_value = None if face is None else (int(face) if face.strip().lstrip("-").isdigit() else face)
+        try:  # a number of metres per unit, or a unit's name
+            units_value = None if units is None else float(units)
+        except ValueError:
+            units_value = units
         cfg = apply(cfg, {
-            "surface.face": ("--face", face_value), "surface.units": ("--units", units),
+            "surface.face": ("--face", face_value), "surface.units": ("--units", units_value),
             "surface.fair": ("--fair", fair), "domain.extend": ("--extend", extend),
             "domain.cut": ("--cut", parse_cut(cut)), "mesh.pitch": ("--pitch", pitch),
             "guides.kind": ("--guides", None if guides is None else guides.lower()),

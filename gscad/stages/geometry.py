@@ -20,8 +20,7 @@ def _read(cfg: DesignConfig) -> Any:
         return demo.target_surface()
     from gscad.surfaces import Surface
 
-    kw = {} if src.units is None else {"units": src.units}
-    return Surface.read(cfg.resolve(src.source), face=src.face, **kw)
+    return Surface.read(cfg.resolve(src.source), face=src.face, units=src.units)
 
 
 def shape(cfg: DesignConfig, surface: Any = None) -> ShapeResult:
