@@ -2,11 +2,13 @@
 
 rhino3dm exposes a Brep's loops, trims and 3D edges but not the trims' 2D curves, so a face is
 rebuilt in OCC from its NURBS surface and its loops' 3D edge curves (in trim order, reversed where
-Rhino says so); ShapeFix projects them onto the surface as pcurves within the model's tolerance.
+Rhino says so), projected onto the surface as pcurves (GeomProjLib); ShapeFix then joins the loops
+within the model's tolerance and adds what is missing (seams, poles).
 """
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 from typing import Any, Callable
 
@@ -14,6 +16,7 @@ import numpy as np
 from OCP.BRep import BRep_Builder
 from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace
 from OCP.Geom import Geom_BSplineCurve, Geom_BSplineSurface
+from OCP.GeomProjLib import GeomProjLib
 from OCP.ShapeExtend import ShapeExtend_WireData
 from OCP.ShapeFix import ShapeFix_Face
 from OCP.TopoDS import TopoDS_Face
@@ -23,6 +26,8 @@ from gscad.errors import InputError, MissingExtraError
 from gscad.units import UNITS
 
 __all__ = ["read_3dm"]
+
+_PCURVE_TOL = 1e-8  # m: how closely a projected trim curve follows its 3D edge (exact on planes)
 
 # metres per unit of a Rhino model (rhino3dm.UnitSystem names)
 _RHINO_UNITS = {
@@ -88,6 +93,7 @@ def _trimmed_face(rhino3dm, brep, face, scale: float, tol: float) -> TopoDS_Face
     builder = BRep_Builder()
     occ_face = TopoDS_Face()
     builder.MakeFace(occ_face, geom, tol)
+    uses = Counter(t.EdgeIndex for loop in face.Loops for t in loop.Trims)
     wires = 0
     for loop in face.Loops:
         if loop.LoopType not in kinds:  # curves or points on the surface bound nothing
@@ -96,7 +102,13 @@ def _trimmed_face(rhino3dm, brep, face, scale: float, tol: float) -> TopoDS_Face
         for trim in loop.Trims:
             if trim.EdgeIndex < 0:  # a singular trim (a pole of the surface): ShapeFix adds it back
                 continue
-            edge = BRepBuilderAPI_MakeEdge(_rhino_curve(brep.Edges[trim.EdgeIndex], scale)).Edge()
+            curve = _rhino_curve(brep.Edges[trim.EdgeIndex], scale)
+            edge = BRepBuilderAPI_MakeEdge(curve).Edge()
+            if uses[trim.EdgeIndex] == 1:  # a seam (used twice) gets its two pcurves from ShapeFix
+                pcurve = GeomProjLib.Curve2d_s(curve, curve.FirstParameter(), curve.LastParameter(), geom,
+                                               _PCURVE_TOL)
+                if pcurve is not None:
+                    builder.UpdateEdge(edge, pcurve, occ_face, tol)
             data.Add(edge.Reversed() if trim.IsReversed else edge)
         if data.NbEdges():
             builder.Add(occ_face, data.Wire())

@@ -185,7 +185,7 @@ def _face_info(index: int, name: str, face: TopoDS_Face | None, problem: str, un
             else:
                 kind = _KINDS.get(BRepAdaptor_Surface(face, False).GetType(), "other")
                 props = GProp_GProps()
-                BRepGProp.SurfaceProperties_s(face, props)
+                BRepGProp.SurfaceProperties_s(face, props, 1e-6)  # adaptive, relative error 1e-6
                 area = abs(props.Mass())
                 trimmed = _is_trimmed(face)
         except Exception as exc:  # broken topology: listed, refused when read
