@@ -25,8 +25,8 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 __all__ = [
-    "CutSpec", "BracingPattern", "SurfaceConfig", "DomainConfig", "MeshConfig", "GuidesConfig", "SearchConfig", "SectionConfig",
-    "MaterialConfig", "FabricationConfig", "SnowConfig", "WindConfig", "LoadsConfig",
+    "CutSpec", "BracingPattern", "tube_text", "SurfaceConfig", "DomainConfig", "MeshConfig", "GuidesConfig",
+    "SearchConfig", "SectionConfig", "MaterialConfig", "FabricationConfig", "SnowConfig", "WindConfig", "LoadsConfig",
     "AnalysisConfig", "OutputConfig", "DesignConfig", "load_config",
 ]
 
@@ -175,7 +175,8 @@ class _Section:
 class SurfaceConfig(_Section):
     source: str = "demo"  #: "demo" or a path to .step/.stp/.iges/.igs/.brep/.3dm (relative to the file)
     face: Union[int, str, None] = None  #: which face when the file holds several (index or name)
-    units: Union[str, float, None] = None  #: length unit of the file ("mm", "m", ... or metres per unit; default: the file's own)
+    #: length unit of the file ("mm", "m", ... or metres per unit; default: the unit the file declares)
+    units: Union[str, float, None] = None
     fair: bool = False  #: smooth curvature concentrations before meshing (Eq. 2)
 
 

@@ -75,7 +75,8 @@ def register(app: typer.Typer) -> None:
             "Layer axis distance at the couplers, m (without --fabrication).", "fabrication.layer_offset")),
         connector_mass: Optional[float] = typer.Option(None, "--connector-mass", help=help_for(
             "kg per coupler (without --fabrication).", "loads.connector_mass")),
-        cladding: Optional[float] = typer.Option(None, "--cladding", help=help_for("Cladding, kg/m².", "loads.cladding")),
+        cladding: Optional[float] = typer.Option(None, "--cladding", help=help_for("Cladding, kg/m².",
+                                                                                 "loads.cladding")),
         snow: Optional[str] = typer.Option(None, "--snow", help="Snow (EN 1991-1-3): sk=kN/m²[,exposure=,thermal=] "
                                                                  "or none (design file: loads.snow; default sk=0.45)."),
         wind: Optional[str] = typer.Option(None, "--wind", help="Wind (EN 1991-1-4): vb=m/s[,terrain=0|I|II|III|IV] "
@@ -102,7 +103,8 @@ def register(app: typer.Typer) -> None:
         design_surface: Optional[str] = typer.Option(
             None, "--design-surface", help="The surface built (e.g. shape/target.step of 'gscad run'), for the "
                                            "deviation of the erected shape (default: the grid's own geometry)."),
-        gwa: Optional[Path] = typer.Option(None, "--gwa", help="GSA .gwa file of the erected model (default OUT/model.gwa)."),
+        gwa: Optional[Path] = typer.Option(None, "--gwa",
+                                           help="GSA .gwa file of the erected model (default OUT/model.gwa)."),
     ) -> None:
         """Erect the grid (dynamic relaxation), load it (Eurocodes) and check stress, deflection, buckling."""
         from gscad import stages

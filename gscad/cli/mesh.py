@@ -49,8 +49,10 @@ def register(app: typer.Typer) -> None:
     def mesh(
         file: str = typer.Argument(..., help="Design surface file (.step .iges .brep .3dm, .json) or 'demo'."),
         config: Optional[Path] = CONFIG_OPTION(),
-        face: Optional[str] = typer.Option(None, "--face", help="Face of FILE (index or name) (design file: surface.face)."),
-        units: Optional[str] = typer.Option(None, "--units", help="Length unit of FILE (mm, m, ...) (design file: surface.units)."),
+        face: Optional[str] = typer.Option(None, "--face",
+                                           help="Face of FILE (index or name) (design file: surface.face)."),
+        units: Optional[str] = typer.Option(None, "--units", help="Length unit of FILE (mm, m, ... or metres per "
+                                                                  "unit) (design file: surface.units)."),
         fair: Optional[bool] = typer.Option(None, "--fair/--no-fair", help=help_for(
             "Fair curvature concentrations first.", "surface.fair")),
         extend: Optional[float] = typer.Option(None, "--extend", help=help_for(

@@ -68,14 +68,18 @@ def register(app: typer.Typer) -> None:
         cut: Optional[str] = typer.Option(None, "--cut", help=_HELP["cut"]),
         extend: Optional[float] = typer.Option(None, "--extend", help=_HELP["extend"]),
         trials: int = typer.Option(DEFAULTS.search.trials, "--trials",
-                                   help="Number of trials (scan + differential evolution) (design file: search.trials)."),
+                                   help="Number of trials (scan + differential evolution) "
+                                        "(design file: search.trials)."),
         workers: Optional[int] = typer.Option(None, "--workers", help=_HELP["workers"]),
-        seed: int = typer.Option(DEFAULTS.search.seed, "--seed", help="Seed (same seed, same result) (design file: search.seed)."),
+        seed: int = typer.Option(DEFAULTS.search.seed, "--seed",
+                                 help="Seed (same seed, same result) (design file: search.seed)."),
         objective: str = typer.Option(DEFAULTS.search.objective, "--objective", help=_HELP["objective"]),
         coverage: float = typer.Option(100 * DEFAULTS.search.coverage, "--coverage",
-                                       help="Smallest covered share of the target, % (design file: search.coverage, as a fraction)."),
+                                       help="Smallest covered share of the target, % "
+                                            "(design file: search.coverage, as a fraction)."),
         locking: float = typer.Option(DEFAULTS.mesh.shear_limit_deg, "--shear-limit", "--locking",
-                                      help="Largest shear angle before locking, degrees (design file: mesh.shear_limit_deg)."),
+                                      help="Largest shear angle before locking, degrees "
+                                           "(design file: mesh.shear_limit_deg)."),
         angle: Optional[str] = typer.Option(None, "--angle", help=_HELP["angle"]),
         crossing: Optional[str] = typer.Option(None, "--crossing", help=_HELP["crossing"]),
         u: Optional[str] = typer.Option(None, "--u", help=_HELP["u"]),

@@ -3,16 +3,22 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Optional
 
 from gscad.config import DesignConfig
 from gscad.errors import MeshingError
 from gscad.stages.results import DomainResult, MeshResult, ShapeResult
 
+if TYPE_CHECKING:  # pragma: no cover
+    from gscad.compass.grid import Grid
+    from gscad.compass.guides import GuideCurves
+    from gscad.compass.search import SearchResult
+    from gscad.surfaces.surface import Surface
+
 __all__ = ["shape", "domain", "mesh", "mesh_guides", "given_guides"]
 
 
-def _read(cfg: DesignConfig) -> Any:
+def _read(cfg: DesignConfig) -> "Surface":
     src = cfg.surface
     if src.source == "demo":
         from gscad.data import demo
@@ -23,7 +29,7 @@ def _read(cfg: DesignConfig) -> Any:
     return Surface.read(cfg.resolve(src.source), face=src.face, units=src.units)
 
 
-def shape(cfg: DesignConfig, surface: Any = None) -> ShapeResult:
+def shape(cfg: DesignConfig, surface: Optional["Surface"] = None) -> ShapeResult:
     """The design surface (``surface`` or the one of ``surface.source``), its curvature check (Eq. 2)
     and, with ``surface.fair``, its fairing when the check fails. The face's trim is kept as
     ``boundary`` (None without one)."""
@@ -49,12 +55,12 @@ def domain(cfg: DesignConfig, shaped: ShapeResult) -> DomainResult:
 
     spec = cfg.cutting
     cutting = spec.cutting(shaped.boundary, "the demo surface" if cfg.surface.source == "demo"
-                           else f"{cfg.surface.source}")
+                           else cfg.surface.source)
     dom = extend(shaped.target, cfg.domain.extend)
     return DomainResult(dom, spec, cutting, cut(dom, cutting, keep="largest"))
 
 
-def given_guides(cfg: DesignConfig, dom: Any) -> Any:
+def given_guides(cfg: DesignConfig, dom: "Surface") -> "GuideCurves":
     """The guides of ``[guides]`` (mode "given") on the domain surface ``dom``."""
     from gscad.compass import GuideCurves
 
@@ -69,7 +75,8 @@ def given_guides(cfg: DesignConfig, dom: Any) -> Any:
     return GuideCurves.planar(dom, origin, angle, crossing, None if g.kind == "planar" else (0.0, 0.0, 1.0))
 
 
-def mesh_guides(cfg: DesignConfig, dom: DomainResult, guides: Any, search: Any = None) -> MeshResult:
+def mesh_guides(cfg: DesignConfig, dom: DomainResult, guides: "GuideCurves",
+                search: Optional["SearchResult"] = None) -> MeshResult:
     """The compass net of ``guides`` on the domain, measured as the search does, and trimmed."""
     from gscad.compass.search import evaluate_guides
 
@@ -79,7 +86,8 @@ def mesh_guides(cfg: DesignConfig, dom: DomainResult, guides: Any, search: Any =
     return _finish(cfg, dom, search, guides, grid, metrics)
 
 
-def _finish(cfg, dom, search, guides, grid, metrics) -> MeshResult:
+def _finish(cfg: DesignConfig, dom: DomainResult, search: Optional["SearchResult"], guides: "GuideCurves",
+            grid: "Grid", metrics: dict) -> MeshResult:
     from gscad.compass import report
 
     return MeshResult(search, guides, grid, metrics, grid.trim(dom.cut),

@@ -9,11 +9,29 @@ import json
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Optional, Union
 
 from gscad.config import CutSpec
 from gscad.errors import InputError
 from gscad.materials import Material, Section
+
+if TYPE_CHECKING:  # pragma: no cover - the annotations only; a stage result never imports a later stage
+    from gscad.analysis.checks import Checks
+    from gscad.analysis.loads import LoadSet
+    from gscad.analysis.model import StructuralModel
+    from gscad.analysis.relax import ErectedShape
+    from gscad.compass.grid import Grid, TrimmedGrid
+    from gscad.compass.guides import GuideCurves
+    from gscad.compass.metrics import NetReport
+    from gscad.compass.search import SearchResult
+    from gscad.fabrication.bracing import Bracing
+    from gscad.fabrication.model import Fabrication
+    from gscad.surfaces.boundary import FaceBoundary
+    from gscad.surfaces.curvature import CurvatureReport
+    from gscad.surfaces.cutting import Plane
+    from gscad.surfaces.domain import Cut
+    from gscad.surfaces.fairing import FairingReport
+    from gscad.surfaces.surface import Surface
 
 __all__ = ["ShapeResult", "DomainResult", "MeshResult", "FabricationResult", "AnalysisResult",
            "StructuralChoice", "ReportResult"]
@@ -29,12 +47,12 @@ class ShapeResult:
     the CAD face's trim (its cutting outline) or None when the face has none (the demo).
     """
 
-    original: Any
-    target: Any
-    curvature: Any
-    fairing: Any = None
-    curvature_faired: Any = None
-    boundary: Any = None
+    original: Surface
+    target: Surface
+    curvature: CurvatureReport
+    fairing: Optional[FairingReport] = None
+    curvature_faired: Optional[CurvatureReport] = None
+    boundary: Optional[FaceBoundary] = None
 
 
 @dataclass
@@ -46,10 +64,10 @@ class DomainResult:
     the kept (largest) part of the domain.
     """
 
-    domain: Any
+    domain: Surface
     spec: CutSpec
-    cutting: Any
-    cut: Any
+    cutting: Union[Plane, FaceBoundary]
+    cut: Cut
 
 
 @dataclass
@@ -62,12 +80,12 @@ class MeshResult:
     of the compass net.
     """
 
-    search: Any
-    guides: Any
-    grid: Any
+    search: Optional[SearchResult]
+    guides: GuideCurves
+    grid: Grid
     metrics: dict
-    trimmed: Any
-    net: Any
+    trimmed: TrimmedGrid
+    net: NetReport
 
 
 @dataclass
@@ -80,8 +98,8 @@ class FabricationResult:
     material: of the bars' cutting list. folder: where it was read from (None when made in memory).
     """
 
-    fabrication: Any
-    bracing: Any
+    fabrication: Optional[Fabrication]
+    bracing: Optional[Bracing]
     connector_mass: float
     layer_offset: float
     section: Section
@@ -136,10 +154,10 @@ class AnalysisResult:
     plan distance between two supports, m. deflection_limit: span / analysis.deflection_limit, m.
     """
 
-    model: Any
-    erected: Any
-    loads: Any
-    checks: Any
+    model: StructuralModel
+    erected: ErectedShape
+    loads: LoadSet
+    checks: Optional[Checks]
     nonlinear: list = field(default_factory=list)
     unbraced: list = field(default_factory=list)
     braces_not_analysed: list = field(default_factory=list)

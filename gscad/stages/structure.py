@@ -8,17 +8,23 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Optional, Sequence
 
 from gscad.config import DesignConfig
 from gscad.errors import GscadError, InputError, MeshingError
 from gscad.stages.results import AnalysisResult, DomainResult, FabricationResult, MeshResult, StructuralChoice
 
+if TYPE_CHECKING:  # pragma: no cover
+    from gscad.analysis.model import StructuralModel
+    from gscad.compass.grid import TrimmedGrid
+    from gscad.fabrication.bracing import Bracing
+    from gscad.surfaces.surface import Surface
+
 __all__ = ["fabricate", "analyse", "choose_guides", "check_margin", "nonlinear_path", "unbraced_cut_cells",
            "trimmed_span"]
 
 
-def fabricate(cfg: DesignConfig, trimmed: Any) -> FabricationResult:
+def fabricate(cfg: DesignConfig, trimmed: "TrimmedGrid") -> FabricationResult:
     """Cutting lists, flat grid, layers and bracing of the trimmed net, from ``[fabrication]``,
     ``[section]``, ``[material]`` and ``loads.connector_mass``.
 
@@ -36,7 +42,7 @@ def fabricate(cfg: DesignConfig, trimmed: Any) -> FabricationResult:
                              fab.section, cfg.material.material)
 
 
-def trimmed_span(trimmed: Any) -> float:
+def trimmed_span(trimmed: "TrimmedGrid") -> float:
     """The span of the deflection check: the largest plan (x, y) distance between two supports of the
     trimmed net (its cut points, where the bars meet the cutting outline), m."""
     import numpy as np
@@ -48,8 +54,8 @@ def trimmed_span(trimmed: Any) -> float:
     return float(np.sqrt((d ** 2).sum(-1)).max())
 
 
-def _checks(cfg: DesignConfig, model: Any, erected: Any, loads: Any, deflection_limit: float,
-            design_surface: Any = None) -> Any:
+def _checks(cfg: DesignConfig, model: "StructuralModel", erected: Any, loads: Any, deflection_limit: float,
+            design_surface: Optional["Surface"] = None) -> Any:
     """The one call of gscad.analysis.check of the chain (Design, ``gscad run`` and ``gscad analyse``):
     every limit comes from ``[analysis]``, the deflection limit from the span of the supports.
 
@@ -64,8 +70,9 @@ def _checks(cfg: DesignConfig, model: Any, erected: Any, loads: Any, deflection_
                  buckling=a.buckling)
 
 
-def analyse(cfg: DesignConfig, trimmed: Any, built: FabricationResult, *, design_surface: Any = None,
-            nonlinear: bool = True, progress: bool = False) -> AnalysisResult:
+def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult, *,
+            design_surface: Optional["Surface"] = None, nonlinear: bool = True,
+            progress: bool = False) -> AnalysisResult:
     """The structural model of what is built, its erection (dynamic relaxation), the Eurocode loads
     and the checks (``[analysis]``, ``[loads]``, ``[section]``, ``[material]``).
 
@@ -112,8 +119,8 @@ def analyse(cfg: DesignConfig, trimmed: Any, built: FabricationResult, *, design
     return result
 
 
-def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *, design_surface: Any = None,
-                  progress: bool = False) -> StructuralChoice:
+def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
+                  design_surface: Optional["Surface"] = None, progress: bool = False) -> StructuralChoice:
     """Analyse the ``search.structural`` best feasible trials of the search (by its objective) and keep
     the one whose worst check has the largest margin (see :func:`check_margin`).
 
@@ -211,7 +218,7 @@ def check_margin(result: Any) -> float:
     return float(min(terms))
 
 
-def unbraced_cut_cells(model: Any) -> list:
+def unbraced_cut_cells(model: "StructuralModel") -> list:
     """The check that the outline bracing is complete: the sides of the cut cells' triangles along the
     support outline (``model.panels`` rows ``(a, b, c, c)``, see StructuralModel.panels) that are
     neither an element of the model nor a stretch of ground between two anchors (supports).
@@ -237,7 +244,7 @@ def unbraced_cut_cells(model: Any) -> list:
     return out
 
 
-def _missing_braces(model: Any, bracing: Any) -> list[str]:
+def _missing_braces(model: "StructuralModel", bracing: "Bracing") -> list[str]:
     """Names of the bracing members that are not brace members of the model (same end points)."""
     import numpy as np
     from scipy.spatial import cKDTree
