@@ -248,3 +248,246 @@ def test_3dm_sphere_by_name_in_millimetres(tmp_path):
     # Rhino's own evaluation agrees (same parameters: knots are copied, only the end knots added)
     rh = np.array([[p.X, p.Y, p.Z] for p in (sphere.PointAt(float(a), float(b)) for a, b in zip(u, v))])
     assert np.abs(pts - rh / 1000).max() < 1e-12
+
+
+# ------------------------------------------------------------------------------ listing and units
+def test_faces_are_described(tmp_path):
+    # a 4 x 3 m plate with a hole of radius 0.5 m, a 2 x 3 m rectangle, written in mm by build123d
+    import build123d as bd
+
+    plate = (bd.Rectangle(4000, 3000) - bd.Circle(500)).face()
+    plate.label = "plate"
+    wall = bd.Face.make_rect(2000, 3000)
+    wall.label = "wall"
+    path = tmp_path / "plates.step"
+    bd.export_step(bd.Compound(children=[plate, wall]), str(path))
+    faces = sio.list_faces(path)
+    assert [(f.name, f.kind, f.trimmed) for f in faces] == [("plate", "plane", True), ("wall", "plane", False)]
+    assert faces[0].area == pytest.approx(12.0 - np.pi * 0.25, rel=1e-9)  # closed form, m²
+    assert faces[1].area == pytest.approx(6.0, rel=1e-12)
+    assert {(f.unit, f.scale, f.declared) for f in faces} == {("mm", 1e-3, "mm")}
+    # the Surface is the face's (u, v) box (4 x 3 m), its trim is on topods()
+    assert faces[0].surface().area() == pytest.approx(12.0, rel=1e-9)
+
+
+def test_step_units_are_read_and_can_be_replaced(tmp_path, patch):
+    import build123d as bd
+
+    path = tmp_path / "mm.step"
+    bd.export_step(patch.to_face(), str(path))  # build123d writes millimetres: the numbers are 6000 x 4000
+    assert "SI_UNIT(.MILLI.,.METRE.)" in path.read_text()
+    u, v = _random_uv(patch)
+    assert np.abs(sio.read_surface(path).evaluate(u, v) - patch.evaluate(u, v)).max() < 1e-9
+    # units= says what the numbers are: inches make each of the 6000 x 4000 numbers 25.4 mm
+    inch = sio.read_surface(path, units="in")
+    assert np.abs(inch.evaluate(u, v) - patch.evaluate(u, v) * 25.4).max() < 1e-9
+    info = sio.list_faces(path, units="in")[0]
+    assert (info.unit, info.scale, info.declared) == ("in", 0.0254, "mm")
+    assert info.area == pytest.approx(25.4**2 * sio.list_faces(path)[0].area, rel=1e-9)
+    with pytest.raises(InputError, match=r"unknown length unit 'furlong'.*'mm', 'cm', 'm', 'in', 'ft'"):
+        sio.read_surface(path, units="furlong")
+
+
+def test_brep_is_metres_unless_told(tmp_path, patch):
+    path = sio.write_surface(patch, tmp_path / "p.brep")
+    info = sio.list_faces(path)[0]
+    assert (info.unit, info.scale, info.declared) == ("m", 1.0, "")
+    u, v = _random_uv(patch)
+    with pytest.warns(UserWarning, match=r"0.0724 m across \(read as cm\), implausibly small"):
+        cm = sio.read_surface(path, units="cm")
+    assert np.abs(cm.evaluate(u, v) - patch.evaluate(u, v) * 0.01).max() < 1e-12
+
+
+def test_implausible_sizes_warn_with_the_unit_and_the_override(tmp_path, patch):
+    import warnings
+
+    small = sio.write_surface(patch.with_poles(patch.poles * 1e-3), tmp_path / "small.step")  # 7 mm
+    large = sio.write_surface(patch.with_poles(patch.poles * 500.0), tmp_path / "large.step")  # 3.6 km
+    with pytest.warns(UserWarning, match=r"'small.step' is 0.00724 m across \(read as mm\), implausibly "
+                                         r"small.*pass units='m' \(--units m\)"):
+        sio.read_surface(small)
+    with pytest.warns(UserWarning, match=r"'large.step' is 3.62e\+03 m across \(read as mm\), implausibly large"):
+        sio.read_surface(large)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sio.read_surface(small, units="m")  # 7.24 m: plausible, no warning
+        sio.read_surface(sio.write_surface(patch, tmp_path / "ok.step"))  # 7.24 m
+
+
+# ------------------------------------------------------------------------------ analytic and clamp
+def _on_every_face(path, kind):
+    return [f for f in sio.list_faces(path) if f.kind == kind]
+
+
+def test_barrel_vault_and_dome_are_converted_exactly(tmp_path):
+    # a half cylinder R = 1.5 m, L = 3 m and a hemisphere R = 10 m, in mm as build123d writes them
+    import build123d as bd
+    from OCP.BRep import BRep_Tool
+
+    vault = tmp_path / "vault.step"
+    bd.export_step(bd.Solid.make_cylinder(1500, 3000, angle=180), str(vault))
+    dome = tmp_path / "dome.step"
+    bd.export_step(bd.Solid.make_sphere(10000, angle1=0, angle2=90), str(dome))
+    (cyl,) = _on_every_face(vault, "cylinder")
+    (sph,) = _on_every_face(dome, "sphere")
+    assert cyl.area == pytest.approx(np.pi * 1.5 * 3.0, rel=1e-6)  # half of 2 pi R L
+    assert sph.area == pytest.approx(2 * np.pi * 100.0, rel=1e-6)  # half of 4 pi R²
+    for info, check in ((cyl, lambda p: np.hypot(p[:, 0], p[:, 1]) - 1.5),
+                        (sph, lambda p: np.linalg.norm(p, axis=-1) - 10.0)):
+        srf = info.surface()
+        assert srf.is_rational
+        u, v = _random_uv(srf)
+        pts = srf.evaluate(u, v)
+        assert np.abs(check(pts)).max() < 1e-9  # on the cylinder / sphere: exact conversion
+        # topods() is the same face on the same (u, v): the lead attaches its trim to this Surface
+        occ = BRep_Tool.Surface_s(info.topods())
+        ref = np.array([occ.Value(float(a), float(b)).Coord() for a, b in zip(u, v)])
+        assert np.abs(ref - pts).max() < 1e-12
+    pts = cyl.surface().evaluate(*cyl.surface().sample_grid(9, 9)).reshape(-1, 3)
+    assert pts[:, 2].min() == pytest.approx(0.0, abs=1e-12) and pts[:, 2].max() == pytest.approx(3.0, rel=1e-12)
+
+
+def _overshooting_face(excess: float):
+    """A BREP face whose (u, v) box exceeds its B-spline's [0, 1] range by ``excess`` at u0 and v1."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+
+    X, Y = np.meshgrid(np.linspace(0, 6, 4), np.linspace(0, 4, 4), indexing="ij")
+    srf = from_poles(np.stack([X, Y, 0.1 * X * Y], -1))
+    return srf, BRepBuilderAPI_MakeFace(srf.occ, -excess, 1.0, 0.0, 1.0 + excess, 1e-7).Face()
+
+
+def test_a_uv_box_overshooting_its_surface_by_round_off_is_clamped(tmp_path):
+    from OCP.BRepTools import BRepTools
+
+    srf, face = _overshooting_face(1e-9)
+    path = tmp_path / "over.brep"
+    assert BRepTools.Write_s(face, str(path))
+    back = sio.read_surface(path)
+    assert back.bounds == (0.0, 1.0, 0.0, 1.0)
+    u, v = _random_uv(srf)
+    assert np.abs(back.evaluate(u, v) - srf.evaluate(u, v)).max() < 1e-12
+    _, far = _overshooting_face(1e-3)  # a real overshoot is refused, in one line
+    assert BRepTools.Write_s(far, str(path))
+    with pytest.raises(InputError, match=r"^'over.brep': face 0 \(bspline\) could not be converted[^\n]*out "
+                                         r"of range[^\n]*$"):
+        sio.read_surface(path)
+
+
+# ------------------------------------------------------------------------------- Rhino trims
+def _rhino_disc(tmp_path, units="Feet", radius=10.0):
+    """A .3dm plane trimmed by a circle of ``radius`` model units, centred at the origin."""
+    rhino3dm = pytest.importorskip("rhino3dm")
+    model = rhino3dm.File3dm()
+    model.Settings.ModelUnitSystem = getattr(rhino3dm.UnitSystem, units)
+    circle = rhino3dm.NurbsCurve.CreateFromCircle(rhino3dm.Circle(rhino3dm.Point3d(0, 0, 0), radius))
+    attrs = rhino3dm.ObjectAttributes()
+    attrs.Name = "disc"
+    model.Objects.AddBrep(rhino3dm.Brep.CreateTrimmedPlane(rhino3dm.Plane.WorldXY(), circle), attrs)
+    path = tmp_path / "disc.3dm"
+    assert model.Write(str(path), 7)
+    return path
+
+
+def test_3dm_trimmed_face_keeps_its_trim_in_model_units(tmp_path):
+    from OCP.BRepClass import BRepClass_FaceClassifier
+    from OCP.gp import gp_Pnt2d
+    from OCP.TopAbs import TopAbs_IN, TopAbs_OUT
+
+    path = _rhino_disc(tmp_path)
+    (info,) = sio.list_faces(path)
+    R = 10 * 0.3048  # 10 ft, m
+    assert (info.name, info.kind, info.trimmed, info.unit, info.scale, info.declared) == (
+        "disc", "bspline", True, "ft", 0.3048, "ft")
+    assert info.area == pytest.approx(np.pi * R**2, rel=1e-6)  # the disc, not its 2R x 2R square
+    srf = info.surface()
+    assert srf.area() == pytest.approx(4 * R**2, rel=1e-9)
+    # OCC classifies the (u, v) of the centre IN and of a corner of the square OUT
+    face = info.topods()
+    u0, u1, v0, v1 = srf.bounds
+    centre = srf.closest_point(np.zeros(3))[0]
+    assert BRepClass_FaceClassifier(face, gp_Pnt2d(*centre), 1e-9).State() == TopAbs_IN
+    assert BRepClass_FaceClassifier(face, gp_Pnt2d(u0 + 1e-3 * (u1 - u0), v0 + 1e-3 * (v1 - v0)),
+                                    1e-9).State() == TopAbs_OUT
+    assert sio.list_faces(path, units="m")[0].area == pytest.approx(np.pi * 100.0, rel=1e-6)
+
+
+CORPUS = Path(__file__).resolve().parents[2].parent / "shared" / "corpus" / "cad"
+
+
+@pytest.mark.parametrize("name", ["v7_my_trimmed_surface.3dm", "v3_Terrain.3dm"])
+def test_3dm_trims_match_rhinos_own_edges(name):
+    # independent of OCC's pcurves: Rhino's 3D edges mapped to (u, v) by closest point give a polygon;
+    # the area inside it (midpoint quadrature) and the points OCC classifies IN must agree with it
+    rhino3dm = pytest.importorskip("rhino3dm")
+    from matplotlib.path import Path as Polygon
+    from OCP.BRepClass import BRepClass_FaceClassifier
+    from OCP.gp import gp_Pnt2d
+    from OCP.TopAbs import TopAbs_IN
+
+    path = CORPUS / name
+    if not path.is_file():
+        pytest.skip(f"no {path}")
+    (info,) = sio.list_faces(path)
+    brep = next(o.Geometry for o in rhino3dm.File3dm.Read(str(path)).Objects
+                if isinstance(o.Geometry, rhino3dm.Brep))
+    srf = info.surface()
+    loops = []
+    for loop in brep.Faces[0].Loops:
+        pts = []
+        for trim in loop.Trims:
+            edge = brep.Edges[trim.EdgeIndex]
+            ts = np.linspace(edge.Domain.T0, edge.Domain.T1, 200)[::-1 if trim.IsReversed else 1]
+            pts += [(lambda q: (q.X, q.Y, q.Z))(edge.PointAt(float(t))) for t in ts]
+        loops.append(Polygon(srf.closest_point(np.array(pts) * info.scale)[0]))
+
+    def inside(q):
+        out = loops[0].contains_points(q)
+        for hole in loops[1:]:
+            out &= ~hole.contains_points(q)
+        return out
+
+    u0, u1, v0, v1 = srf.bounds
+    n = 300
+    uu, vv = np.meshgrid(u0 + (np.arange(n) + 0.5) * (u1 - u0) / n, v0 + (np.arange(n) + 0.5) * (v1 - v0) / n,
+                         indexing="ij")
+    d = srf.derivatives(uu, vv, 1)
+    da = np.linalg.norm(np.cross(d[..., 1, 0, :], d[..., 0, 1, :]), axis=-1).ravel()
+    reference = float((da * inside(np.stack([uu.ravel(), vv.ravel()], -1))).sum() * (u1 - u0) * (v1 - v0) / n**2)
+    assert info.trimmed and info.area < 0.99 * srf.area()
+    assert info.area == pytest.approx(reference, rel=0.01)  # quadrature of a 300 x 300 grid
+    rng = np.random.default_rng(1)
+    q = np.stack([rng.uniform(u0, u1, 300), rng.uniform(v0, v1, 300)], -1)
+    occ_in = np.array([BRepClass_FaceClassifier(info.topods(), gp_Pnt2d(*p), 1e-9).State() == TopAbs_IN
+                       for p in q])
+    assert occ_in.any() and np.array_equal(occ_in, inside(q))
+
+
+def test_3dm_polysurface_lists_every_face():
+    pytest.importorskip("rhino3dm")
+    path = CORPUS / "v7_my_brep.3dm"
+    if not path.is_file():
+        pytest.skip(f"no {path}")
+    faces = sio.list_faces(path)
+    assert [f.name for f in faces] == [f"Twisted b-rep[{k}]" for k in range(6)]
+    assert {f.unit for f in faces} == {"mm"}
+    assert all(f.area > 0 for f in faces)
+
+
+# ------------------------------------------------------------------------------------------- CLI
+def test_cli_info_lists_the_faces_and_shows_one(multi, capsys):
+    from gscad.cli import main
+
+    assert main(["surface", "info", str(multi)]) == 0
+    out = capsys.readouterr().out
+    assert "unit: mm (declared by the file)" in out and "faces: 8" in out  # build123d writes mm
+    assert any(line.split()[:5] == ["1", "wall", "plane", "6", "no"] for line in out.splitlines())
+    assert "degrees:" not in out and "--face" in out
+    with pytest.warns(UserWarning, match="implausibly large"):  # 2 x 3 km
+        assert main(["surface", "info", str(multi), "--face", "wall", "--units", "m"]) == 0
+    out = capsys.readouterr().out
+    assert "unit: m (--units; the file declares mm)" in out and "degrees: 1 x 1" in out
+    assert main(["surface", "curvature", str(multi), "--samples", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "pass face=<index> or face='<name>' (--face on the command line)" in err and err.count("\n") == 1
+    assert main(["surface", "curvature", str(multi), "--face", "1", "--samples", "5"]) == 0
+    assert "smallest radius inf m" in capsys.readouterr().out  # the plane z = 0 has no curvature
