@@ -205,8 +205,9 @@ def nonlinear_path(result: Any, factors: Sequence[float]) -> list[dict]:
 def check_margin(result: Any) -> float:
     """The smallest margin of the structural checks of ``result`` (an AnalysisResult or anything with
     ``erected`` and ``checks``; >= 1 when every check passes): the minimum of allowable / stress
-    (erection, long term; load, short term), limit / deflection and buckling factor / minimum. -inf
-    when the erection did not converge (no checks)."""
+    (erection, long term; load, short term), limit / deflection and buckling factor / minimum, and
+    1 / utilisation of every item of ``checks.items`` when it has them (the deviation from the design
+    surface, ...). -inf when the erection did not converge (no checks)."""
     e, ch = result.erected, result.checks
     if ch is None or not e.converged:
         return -math.inf
@@ -215,6 +216,8 @@ def check_margin(result: Any) -> float:
              ch.deflection_limit / max(g_d.max_displacement, 1e-300)]
     if ch.buckling_factor is not None:
         terms.append(ch.buckling_factor / ch.min_buckling_factor)
+    # every check of the verdict when the checks list them (deviation from the design, stability, ...)
+    terms += [1.0 / max(i.utilisation, 1e-300) for i in getattr(ch, "items", None) or []]
     return float(min(terms))
 
 
