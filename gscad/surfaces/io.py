@@ -40,7 +40,7 @@ from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
 from gscad import _files, _occ
 from gscad.errors import ExportError, GscadError, InputError
-from gscad.surfaces._io_xcaf import new_doc, not_readable, read_brep, read_xcaf
+from gscad.surfaces._io_xcaf import new_doc, read_brep, read_xcaf
 from gscad.surfaces.surface import Surface
 from gscad.units import UNITS, check_size, scale_shape, unit_name, unit_scale
 
@@ -240,9 +240,9 @@ def _faces_3dm(p: Path, override: float | None, units) -> list[tuple[str, TopoDS
 
 def _faces_occ(p: Path, override: float | None, units) -> list[tuple[str, TopoDS_Face | None, str, str, float, str]]:
     suffix = p.suffix.lower()
-    if suffix == ".brep":
-        found, declared_scales, factor = read_brep(p), [], 1.0 if override is None else override
-        unit, scale, declared = ("m", 1.0, "") if override is None else (unit_name(units), override, "")
+    if suffix == ".brep":  # no unit: metres, or what units= says
+        found, declared, factor = read_brep(p), "", 1.0 if override is None else override
+        unit, scale = ("m", 1.0) if override is None else (unit_name(units), override)
     else:
         kind = "STEP" if suffix in (".step", ".stp") else "IGES"
         found, declared_scales = read_xcaf(p, kind)
