@@ -147,3 +147,24 @@ def test_the_stage_commands_reproduce_the_run(dome_design, tmp_path):
     # options of the built members are refused next to a fabrication folder (they come from it)
     assert main(["analyse", str(out / "mesh" / "grid.json"), "--fabrication", str(out / "fabrication"),
                  "--out", str(tmp_path / "x"), "--bracing", "none"]) == 2
+
+
+def test_the_design_keeps_one_declared_field_per_stage(dome_design):
+    from gscad import stages
+
+    design, _ = dome_design
+    assert isinstance(design.shape_result, stages.ShapeResult) and isinstance(design.domain_result, stages.DomainResult)
+    assert isinstance(design.mesh_result, stages.MeshResult)
+    assert isinstance(design.fabrication_result, stages.FabricationResult)
+    assert isinstance(design.analysis_result, stages.AnalysisResult)
+    assert isinstance(design.report_result, stages.ReportResult) and design.files == design.report_result.files
+    assert design.structural is None and design.structural_choice == []  # guides given: nothing re-ranked
+    # the short names read the stage results
+    assert design.trimmed is design.mesh_result.trimmed and design.checks is design.analysis_result.checks
+    assert design.fabrication is design.fabrication_result.fabrication
+    assert design.fabrication.bracing is design.fabrication_result.bracing
+    # the materials and sections come from the config, parsed once
+    assert design.material is design.config.material.material and design.section is design.config.section.tube
+    # before run: every stage result None, an empty summary
+    fresh = Design(design.config)
+    assert fresh.shape_result is None and fresh.trimmed is None and fresh.checks is None and fresh.summary() == {}

@@ -94,3 +94,20 @@ def test_the_stages_chain_and_the_span_is_between_supports(trimmed_face):
     assert result.checks is not None and result.checks.deflection_limit == result.deflection_limit
     braces = [k for k in result.model.kinds if k == "brace"]
     assert len(braces) == len(built.bracing.members) and result.braces_not_analysed == []
+
+
+def test_the_structural_choice_keeps_the_largest_margin(trimmed_face):
+    # the search's best feasible trials are built and checked in full; the one whose worst check has the
+    # largest margin is kept, with its own net, fabrication and analysis (the nonlinear path only for it)
+    surface, _ = trimmed_face
+    cfg = _config(domain={"cut": "z=4"}, guides={"mode": "search"}, mesh={"pitch": 2.0},
+                  search={"trials": 6, "workers": 1, "structural": 2}, analysis={"nonlinear_factors": [0.5]})
+    dom = stages.domain(cfg, stages.shape(cfg, surface))
+    searched = stages.mesh(cfg, dom)
+    choice = stages.choose_guides(cfg, dom, searched)
+    checked = [t for t in choice.table if t.get("margin") is not None]
+    assert 1 <= len(choice.table) <= 2 and checked[0] is choice.table[0]
+    assert choice.table[0]["margin"] == max(t["margin"] for t in checked)
+    assert stages.check_margin(choice.analysis) == choice.table[0]["margin"]
+    assert choice.mesh.search is searched.search and choice.fabrication.fabrication.trimmed is choice.mesh.trimmed
+    assert len(choice.analysis.nonlinear) == (1 if choice.analysis.checks.buckling_factor is not None else 0)
