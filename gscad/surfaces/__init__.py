@@ -7,11 +7,12 @@ from gscad.surfaces.cutting import CuttingSurface, Plane, SurfaceCut, cutting_fr
 from gscad.surfaces.domain import Cut, cut, extend
 from gscad.surfaces.fairing import FairingReport, fair
 from gscad.surfaces.io import list_faces, read_surface, write_surface
+from gscad.surfaces.shell import ShellFit, from_shell
 from gscad.surfaces.surface import Curvatures, Surface
 
 __all__ = [
     "Surface", "Curvatures",
-    "from_points", "from_poles", "from_wireframe", "from_boundary",
+    "from_points", "from_poles", "from_wireframe", "from_boundary", "from_shell", "ShellFit",
     "read_surface", "write_surface", "list_faces",
     "curvature_report", "CurvatureReport", "fair", "FairingReport",
     "extend", "cut", "Cut", "FaceBoundary", "BoundaryCurve", "Plane", "SurfaceCut", "CuttingSurface", "cutting_from_dict",

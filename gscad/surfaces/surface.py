@@ -178,6 +178,18 @@ class Surface:
         return srf
 
     @classmethod
+    def from_shell(cls, faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None, degree: int = 3,
+                   max_spans: int = 64, warn_size: bool = True) -> "Surface":
+        """One B-spline refitted through several faces forming one sheet (a polysurface or shell), to
+        ``tolerance`` (m), with their joint outline as ``boundary`` and the deviation on ``fit``; InputError
+        when the faces form no single open sheet that is a height field over its mean plane (see
+        :func:`gscad.surfaces.shell.from_shell`)."""
+        from gscad.surfaces.shell import from_shell
+
+        return from_shell(faces, tolerance=tolerance, unit=unit, degree=degree, max_spans=max_spans,
+                          warn_size=warn_size)
+
+    @classmethod
     def read(cls, path: str | Path, face: int | str | None = None, units: str | float | None = None) -> "Surface":
         """Read a surface from .step/.stp/.iges/.igs/.brep/.3dm; ``face`` picks one by index or name,
         ``units`` overrides the unit the file declares; the face's trim comes as ``boundary``."""
