@@ -491,3 +491,19 @@ def test_cli_info_lists_the_faces_and_shows_one(multi, capsys):
     assert "pass face=<index> or face='<name>' (--face on the command line)" in err and err.count("\n") == 1
     assert main(["surface", "curvature", str(multi), "--face", "1", "--samples", "5"]) == 0
     assert "smallest radius inf m" in capsys.readouterr().out  # the plane z = 0 has no curvature
+
+
+def test_truncated_files_are_refused_in_one_line(tmp_path, patch):
+    full = sio.write_surface(patch, tmp_path / "full.step").read_bytes()
+    cut = tmp_path / "cut.step"
+    cut.write_bytes(full[: len(full) // 2])
+    with pytest.raises(InputError, match=r"^'[^\n]*cut.step' is not a readable STEP file[^\n]*export it again"):
+        sio.read_surface(cut)
+    rhino3dm = pytest.importorskip("rhino3dm")
+    model = rhino3dm.File3dm()
+    model.Objects.AddSurface(rhino3dm.NurbsSurface.Create(3, False, 2, 2, 2, 2))
+    assert model.Write(str(tmp_path / "full.3dm"), 7)
+    data = (tmp_path / "full.3dm").read_bytes()
+    (tmp_path / "cut.3dm").write_bytes(data[: len(data) // 2])
+    with pytest.raises(InputError, match=r"not a readable Rhino .3dm file[^\n]*save it again"):
+        sio.read_surface(tmp_path / "cut.3dm")
