@@ -92,8 +92,12 @@ def test_every_corpus_file_is_read_or_refused_never_crashes():
     for r in records:
         if r["status"] == "refused":  # one line, and it says what to do
             assert "\n" not in r["message"] and ":" in r["message"], r
-    read = [r for r in records if r["status"] == "ok"]
-    assert len(read) >= len(files)  # most faces read: the corpus is mostly usable geometry
+    read = {r["file"] for r in records if r["status"] == "ok"}
+    # the files that crashed the interpreter before (issue 11) and every Rhino file read
+    for name in ("bug25013_25013face.stp", "tr8_ha1_ct.stp", "trj1_io1-tc.stp", *(
+            p.name for p in files if p.suffix.lower() == ".3dm")):
+        assert name in read or not (CORPUS / name).is_file(), name
+    assert len(read) >= 0.9 * len(files)
 
 
 if __name__ == "__main__":  # the worker: python tests/test_corpus.py FILE...

@@ -330,6 +330,8 @@ def test_barrel_vault_and_dome_are_converted_exactly(tmp_path):
     bd.export_step(bd.Solid.make_sphere(10000, angle1=0, angle2=90), str(dome))
     (cyl,) = _on_every_face(vault, "cylinder")
     (sph,) = _on_every_face(dome, "sphere")
+    assert not cyl.trimmed and not sph.trimmed  # bounded by iso-lines, seams and poles only
+    assert [f.trimmed for f in _on_every_face(dome, "plane")] == [True]  # a disc on its square
     assert cyl.area == pytest.approx(np.pi * 1.5 * 3.0, rel=1e-6)  # half of 2 pi R L
     assert sph.area == pytest.approx(2 * np.pi * 100.0, rel=1e-6)  # half of 4 pi R²
     for info, check in ((cyl, lambda p: np.hypot(p[:, 0], p[:, 1]) - 1.5),
