@@ -108,7 +108,10 @@ class FaceInfo:
             return convert(self._face)
         except InputError:
             raise
-        except Exception as exc:  # OCC's Standard_Failure, GeometryError on odd data
+        except GscadError as exc:  # converted, but its trim or surface is unusable (GeometryError)
+            raise InputError(f"face {self.index} ({self.kind}) cannot be used: {_one_line(exc)}; export "
+                             "it again or choose another face") from exc
+        except Exception as exc:  # OCC's Standard_Failure on odd data
             raise InputError(f"face {self.index} ({self.kind}) could not be converted to a B-spline "
                              f"surface ({_one_line(exc)}): export it as a NURBS surface") from exc
 
