@@ -159,13 +159,11 @@ def _sew(faces: list, tol: float) -> list:
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Sewing
 
     sewing = BRepBuilderAPI_Sewing(tol)
+    sewing.SetNonManifoldMode(True)  # sew an edge of three faces as one, for _check_sheet to refuse it
     for f in faces:
         sewing.Add(f)
     with _occ.quiet():
         sewing.Perform()
-    if sewing.NbMultipleEdges():
-        raise InputError(f"{sewing.NbMultipleEdges()} edges of the faces are shared by more than two faces "
-                         f"(a non-manifold shell): give the faces of one sheet, or {_ADVICE}")
     sewn, ex = [], TopExp_Explorer(sewing.SewedShape(), TopAbs_FACE)
     while ex.More():
         sewn.append(_occ.as_face(ex.Current()))

@@ -1,0 +1,213 @@
+"""from_shell: one NURBS through a sheet of faces, checked against the surface the faces were cut from
+(closest-point distances, its area, its edges), OpenCascade's face areas (BRepGProp), and refusals."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+from OCP.BRepGProp import BRepGProp
+from OCP.GProp import GProp_GProps
+
+import gscad
+from gscad.compass import GuideCurves, compass_mesh
+from gscad.errors import GeometryError, InputError
+from gscad.surfaces import cut, extend, from_shell
+
+TOL = 1e-3  # m, the fit tolerance asked for
+CORPUS = Path(__file__).resolve().parents[2].parent / "shared" / "corpus" / "cad"
+
+
+def _roof() -> gscad.Surface:
+    """A smooth 20 m x 14 m roof, 3 m to 5 m high."""
+    x, y = np.meshgrid(np.linspace(0.0, 20.0, 6), np.linspace(0.0, 14.0, 5), indexing="ij")
+    z = 3.0 + 2.0 * np.sin(x / 20.0 * np.pi) * np.cos((y - 7.0) / 7.0) - 0.002 * x * y
+    return gscad.Surface.from_points(np.stack([x, y, z], -1))
+
+
+def _split(srf: gscad.Surface, n: int, skip: tuple[int, int] | None = None) -> list:
+    """The faces of srf on an n x n split of its (u, v) box (without cell ``skip``)."""
+    u0, u1, v0, v1 = srf.bounds
+    us, vs = np.linspace(u0, u1, n + 1), np.linspace(v0, v1, n + 1)
+    return [BRepBuilderAPI_MakeFace(srf.occ, us[i], us[i + 1], vs[j], vs[j + 1], 1e-7).Face()
+            for i in range(n) for j in range(n) if (i, j) != skip]
+
+
+def _area(face) -> float:
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(face, props, 1e-9)
+    return abs(props.Mass())
+
+
+def _distance(srf: gscad.Surface, xyz: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(srf.closest_point(xyz)[1] - xyz, axis=-1)
+
+
+@pytest.fixture(scope="module")
+def roof_fit():
+    srf = _roof()
+    return srf, from_shell(_split(srf, 2), tolerance=TOL)
+
+
+def test_four_faces_give_the_roof_within_the_tolerance(roof_fit):
+    srf, fit = roof_fit
+    assert fit.fit.faces == 4 and fit.fit.max_deviation <= TOL
+    assert fit.fit.rms_deviation <= fit.fit.max_deviation
+    p = srf.evaluate(*srf.sample_grid(61, 61)).reshape(-1, 3)  # an independent sample of the original
+    assert _distance(fit, p).max() <= TOL
+    # the height-field form: a point's (u, v) is its projection onto the plane (poles at the Greville points)
+    uu, vv = fit.sample_grid(23, 17)
+    xyz = fit.evaluate(uu, vv)
+    e1, e2, n = fit.fit.axes
+    np.testing.assert_allclose((xyz - fit.fit.origin) @ e1, uu, rtol=0, atol=1e-9)
+    np.testing.assert_allclose((xyz - fit.fit.origin) @ e2, vv, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fit.fit.axes @ fit.fit.axes.T, np.eye(3), rtol=0, atol=1e-12)
+    assert n @ np.mean(srf.normal(uu, vv), axis=(0, 1)) > 0  # the faces' side up
+
+
+def test_the_outline_is_the_roof_edge_and_encloses_its_area(roof_fit):
+    srf, fit = roof_fit
+    b = fit.boundary
+    assert len(b.loops) == 1 and len(b.loops[0]) == 8  # 4 sides, each split in two by the 2 x 2 faces
+    s = np.linspace(0.0, 1.0, 41)
+    edges = srf.evaluate(np.r_[s, s, 0 * s, 0 * s + 1], np.r_[0 * s, 0 * s + 1, s, s])  # the roof's 4 sides
+    plan = (edges - fit.fit.origin) @ fit.fit.axes[:2].T
+    above = fit.evaluate(plan[:, 0], plan[:, 1])  # the fit over the sides' plan: on the outline, exactly
+    assert np.abs(b.signed_distance(above)).max() < 1e-9
+    uv = b.loop_points(0)
+    assert _distance(srf, fit.evaluate(uv[:, 0], uv[:, 1])).max() <= TOL
+    # outline exact, surfaces within TOL: the area differs by at most perimeter x TOL (a band TOL wide)
+    perimeter = 2 * (20.0 + 14.0) * 1.1
+    c = cut(extend(fit, 1.0), b)
+    assert abs(c.area - srf.area()) <= perimeter * TOL
+    assert abs(c.area - srf.area()) / srf.area() < 3e-4
+
+
+def test_a_compass_net_trimmed_by_the_outline_lies_on_the_roof(roof_fit):
+    srf, fit = roof_fit
+    domain = extend(fit, 1.0)
+    u0, u1, v0, v1 = domain.bounds
+    guides = GuideCurves.geodesic(domain, (0.5 * (u0 + u1), 0.5 * (v0 + v1)), 0.3, math.pi / 2)
+    trimmed = compass_mesh(domain, guides, 1.0).trim(fit.boundary)
+    nodes = trimmed.grid.nodes[trimmed.valid]
+    assert len(nodes) > 200  # the roof is 20 m x 14 m at a 1 m pitch
+    # inside the roof: on the original surface (its closest point stops at its edge), not beyond it
+    assert _distance(srf, nodes).max() <= TOL + 1e-9
+    assert _distance(srf, trimmed.supports).max() <= TOL + 1e-9
+
+
+def test_faces_in_millimetres_and_a_shell_give_the_same_surface_in_metres(roof_fit):
+    import build123d as bd
+
+    srf, fit = roof_fit
+    mm = [bd.Face(f).scale(1000.0) for f in _split(srf, 2)]  # the same faces drawn in millimetres
+    again = gscad.Surface.from_shell(bd.Shell(mm), tolerance=TOL)
+    uu, vv = fit.sample_grid(9, 9)
+    assert _distance(again, fit.evaluate(uu, vv)).max() <= 2 * TOL
+    assert again.fit.max_deviation <= TOL
+
+
+def test_a_ring_of_faces_gives_the_hole_as_a_second_loop():
+    srf = _roof()
+    faces = _split(srf, 3, skip=(1, 1))  # 8 faces around the middle ninth
+    fit = from_shell(faces, tolerance=TOL)
+    assert len(fit.boundary.loops) == 2 and len(fit.boundary.loops[1]) == 4
+    hole = _split(srf, 3)[4]
+    c = cut(extend(fit, 1.0), fit.boundary)
+    expected = sum(_area(f) for f in faces)  # OCC's areas of the faces; perimeter 2 x 34 m + 2 x 11.3 m
+    assert abs(c.area - expected) <= 100.0 * TOL
+    assert abs(c.area - (srf.area() - _area(hole))) <= 100.0 * TOL
+    u0, u1, v0, v1 = srf.bounds
+    middle, ring = srf.evaluate([0.5 * (u0 + u1), 0.5 * (u0 + u1)], [0.5 * (v0 + v1), v0 + 0.1 * (v1 - v0)])
+    middle, ring = fit.closest_point(np.array([middle, ring]))[1]  # the hole's centre, a point on a face
+    assert fit.boundary.signed_distance(middle[None])[0] < 0 < fit.boundary.signed_distance(ring[None])[0]
+    assert not fit.boundary.is_support(middle[None])[0]  # the nearest edge is the hole's: a free edge
+
+
+def test_two_separate_faces_are_refused():
+    srf = _roof()
+    faces = _split(srf, 3)
+    with pytest.raises(InputError, match=r"2 faces form 2 separate pieces \(face 0 \| face 1\)"):
+        from_shell([faces[0], faces[8]])
+
+
+def test_a_closed_box_is_refused():
+    import build123d as bd
+
+    with pytest.raises(InputError, match="closed shell"):
+        from_shell(bd.Box(4000, 3000, 2000))
+    with pytest.raises(InputError, match="closed shell"):
+        from_shell(list(bd.Box(4000, 3000, 2000).faces()))
+
+
+def test_an_edge_of_three_faces_is_refused():
+    import build123d as bd
+
+    fin = bd.Face.make_rect(4000, 2000, bd.Plane.XZ).moved(bd.Location((0, 0, 1000)))  # stands on the seam
+    roof = [bd.Face.make_rect(4000, 4000).moved(bd.Location((0, y, 0))) for y in (-2000, 2000)]
+    with pytest.raises(InputError, match="shared by 3 faces"):
+        from_shell(roof + [fin])
+
+
+def test_a_face_drawn_upside_down_is_turned_over(roof_fit):
+    from OCP.TopoDS import TopoDS
+
+    srf, fit = roof_fit
+    faces = _split(srf, 2)
+    faces[1] = TopoDS.Face(faces[1].Reversed())  # its normal points down: sewing orients it as the others
+    again = from_shell(faces, tolerance=TOL)
+    np.testing.assert_allclose(again.fit.axes, fit.fit.axes, rtol=0, atol=1e-9)
+    assert again.fit.max_deviation <= TOL
+
+
+def test_a_moebius_strip_is_refused_as_not_orientable():
+    def third(k: int):
+        t, w = np.meshgrid(np.linspace(2 * math.pi * k / 3, 2 * math.pi * (k + 1) / 3, 9), [-1.0, 0.0, 1.0],
+                           indexing="ij")
+        r = 5.0 + w * np.cos(t / 2)  # the strip's half-width turns by pi over one lap: its ends meet flipped
+        band = gscad.Surface.from_points(np.stack([r * np.cos(t), r * np.sin(t), w * np.sin(t / 2)], -1))
+        return BRepBuilderAPI_MakeFace(band.occ, 1e-7).Face()
+
+    with pytest.raises(InputError, match="no orientable sheet"):
+        from_shell([third(k) for k in range(3)])
+
+
+def test_a_vertical_wall_is_no_height_field():
+    t, z = np.meshgrid(np.linspace(0.0, math.pi, 9), np.linspace(0.0, 4.0, 4), indexing="ij")
+    wall = gscad.Surface.from_points(np.stack([5.0 * np.cos(t), 5.0 * np.sin(t), z], -1))  # r 5 m, 4 m high
+    with pytest.raises(InputError, match="not a height field over its mean plane.*90 degrees.*--face"):
+        from_shell(_split(wall, 2))
+
+
+def test_a_ramp_winding_over_itself_is_refused():
+    t, r = np.meshgrid(np.linspace(0.0, 2.4 * math.pi, 25), np.linspace(3.0, 6.0, 4), indexing="ij")
+    xyz = np.stack([r * np.cos(t), r * np.sin(t), t / (2 * math.pi)], -1)  # 1.2 turns rising 1 m a turn
+    ramp = gscad.Surface.from_points(xyz)  # its normal is at most atan(1 / (2 pi 3)) = 3 degrees from z
+    with pytest.raises(InputError, match="folds over"):
+        from_shell(_split(ramp, 2))
+
+
+def test_a_tolerance_out_of_reach_is_an_error_with_the_deviation():
+    srf = _roof()
+    with pytest.raises(GeometryError, match=r"lies up to .* m from the best fit with 4 x 3 spans"):
+        from_shell(_split(srf, 2), tolerance=1e-6, max_spans=4)
+    with pytest.raises(InputError, match="tolerance"):
+        from_shell(_split(srf, 2), tolerance=0.0)
+    with pytest.raises(InputError, match="not str"):
+        from_shell(["a face"])
+
+
+def test_the_corpus_polysurface_is_refused_as_a_closed_solid():
+    pytest.importorskip("rhino3dm")
+    from gscad.surfaces import list_faces
+
+    path = CORPUS / "v7_my_brep.3dm"
+    if not path.is_file():
+        pytest.skip(f"no CAD corpus at {CORPUS}")
+    faces = list_faces(path)  # 'Twisted b-rep': a solid's 6 faces
+    assert len(faces) == 6
+    with pytest.raises(InputError, match="the 6 faces form a closed shell"):
+        from_shell([f.topods() for f in faces], unit="m")
