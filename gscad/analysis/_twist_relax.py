@@ -23,7 +23,10 @@ import scipy.sparse as sp
 
 from gscad.analysis._twist import TwistState, TwistSystem, torsion_modulus
 from gscad.analysis.model import StructuralModel
-from gscad.analysis.relax import ErectedShape, _outcome, _progress, _solve_symmetric
+from gscad.analysis.relax import (
+    ErectedShape, _floor, _node_masses, _outcome, _progress, _push, _solve_symmetric, _stability_message,
+)
+from gscad.analysis.stability import Stability, tangent_stability
 from gscad.errors import ConvergenceError, InputError
 
 __all__ = ["relax_twist"]
@@ -32,7 +35,8 @@ __all__ = ["relax_twist"]
 def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, include_bracing=False,
                 steps=1, rtol=1e-7, atol=1e-6, max_iterations=200_000, newton=True, dr_rtol=1e-2,
                 mass_safety=2.0, term="short", progress=None, raise_on_failure=False, moments=None,
-                rest_shape="straight", support_rotations=None, directors=None) -> ErectedShape:
+                rest_shape="straight", support_rotations=None, directors=None, stability=True,
+                pushes=3) -> ErectedShape:
     """``relax`` with the 4-DOF rods (positions + one twist angle per element); the arguments that
     ``relax`` checked: external nodal forces fext (n, 3), N, self-weight included; start geometry x0 (n, 3), m."""
     n = model.n_nodes
@@ -87,8 +91,69 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
             st, nit2, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
             nit += nit2
     converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
+    stab = None
+    if stability and np.any(fixed[used] & sysm.fixed[used]):
+        free = np.r_[~fixed.ravel(), ~_spin_free(sysm)]
+        mass = np.r_[np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3),
+                     _twist_inertia(model, sysm)][free]
+        tries = 0
+        while True:
+            sysm.refresh(st)
+            K = sysm.hessian(st)
+            if medge is not None:  # dead couples: the symmetric part of their load stiffness
+                Km = _moment_stiffness(sysm, st, medge)
+                K = K - 0.5 * (Km + Km.T)
+            stab = tangent_stability(K.tocsr()[free][:, free], mass, floor=_floor(res, sysm.l0, mass[:3 * n]))
+            if not converged or stab.stable or stab.min_eigenvalue > -stab.tolerance or tries >= pushes:
+                break
+            tries += 1  # an unstable equilibrium: push along the unstable mode and relax again
+            step = np.zeros(3 * n + sysm.e)
+            step[free] = stab.mode
+            amp = _push(st.x[used])
+            st.x = st.x + amp * step[:3 * n].reshape(-1, 3)
+            st.theta = st.theta + amp * step[3 * n:]
+            sysm.refresh(st)
+            st, it, rs, res, tol, ok = _dr_twist(sysm, st, fext, medge, fixed, rtol, atol,
+                                                 max(max_iterations - total_it, 1), mass_safety, cb, total_it)
+            total_it += it
+            resets += rs
+            if newton:  # only a polish: from the DR hand-over, Newton could go back to the unstable state
+                st, nit2, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
+                nit += nit2
+            converged, message = _outcome(res, tol, total_it, "", raise_on_failure)
+        step = np.zeros(3 * n + sysm.e)
+        step[free] = stab.mode
+        message = _stability_message(stab, step[:3 * n].reshape(-1, 3), st.x, converged, message, tries,
+                                     raise_on_failure)
     return _result_twist(model, sysm, st, fext, medge, fixed, converged, message, total_it, res, tol, resets,
-                         nit, term)
+                         nit, term, stab)
+
+
+def _twist_inertia(model: StructuralModel, sysm: TwistSystem) -> np.ndarray:
+    """(e,) rotary inertia of each edge about its axis, ρ (I_n + I_g) l0, kg·m²."""
+    ip = np.array([model.member_section(k).I_n + model.member_section(k).I_g for k in range(len(model.members))])
+    return model.material.density * ip[model.element_member[sysm.elem]] * sysm.l0
+
+
+def _spin_free(sysm: TwistSystem) -> np.ndarray:
+    """(e,) bool — one twist angle per chain of edges that can spin freely (a zero-energy rotation of its
+    sections about the bar: isotropic, no natural curvature, twist held nowhere), to be held for the
+    stability test; its other eigenvalues are those of the rod (the spin is an exact null vector)."""
+    from scipy.sparse.csgraph import connected_components
+
+    e, ng = sysm.e, len(sysm.tg)
+    g = sp.coo_matrix((np.ones(len(sysm.v0)), (sysm.v0, sysm.v1)), shape=(e + ng, e + ng))
+    _, label = connected_components(g, directed=False)
+    ghost = (sysm.v0 >= e) | (sysm.v1 >= e)
+    held_v = ((ghost & (sysm.GJ > 0)) | (np.abs(sysm.B1 - sysm.B2) > 1e-12 * np.maximum(sysm.B1, sysm.B2))
+              | np.any(sysm.wbar != 0, axis=1))
+    held = np.zeros(label.max() + 1, dtype=bool)
+    held[label[sysm.v0[held_v]]] = True
+    out = np.zeros(e, dtype=bool)
+    lab = label[:e]
+    first = np.unique(lab, return_index=True)[1]
+    out[first[~held[lab[first]]]] = True
+    return out
 
 
 def _moment_forces(sysm: TwistSystem, st: TwistState, medge):
@@ -300,7 +365,7 @@ def _newton_twist(sysm, st, fext, medge, fixed, tol, res0, max_it: int = 30, shi
 
 
 def _result_twist(model, sysm, st, fext, medge, fixed, converged, message, iterations, res, tol, resets, nit,
-                  term) -> ErectedShape:
+                  term, stab: Stability | None) -> ErectedShape:
     E_el = model.n_elements
     gx, gth, N, info = sysm.gradient(st)
     F, _ = sysm._edge_frames(st)
@@ -340,4 +405,7 @@ def _result_twist(model, sysm, st, fext, medge, fixed, converged, message, itera
                         stress=stress, allowable=float(allowable), utilisation=stress / allowable,
                         elements=model.elements.copy(), element_member=model.element_member.copy(),
                         active=active,
-                        reactions=reactions, external_loads=fext.copy(), torque=torque, directors=directors)
+                        reactions=reactions, external_loads=fext.copy(), torque=torque, directors=directors,
+                        stable=None if stab is None else stab.stable,
+                        min_eigenvalue=None if stab is None else stab.min_eigenvalue,
+                        eigenvalue_tolerance=None if stab is None else stab.tolerance)

@@ -60,12 +60,22 @@ def nearest_nodes(nodes: np.ndarray, pts: np.ndarray, tol: float, what: str) -> 
     return idx.astype(np.int64)
 
 
-def prune_model(model, corners: bool = False):
+def prune_model(model, corners: bool = False, free: bool = False):
     """Body of StructuralModel.pruned (see there)."""
+    import warnings
+
     from gscad.analysis.model import StructuralModel
 
     keep = [mb.copy() for mb in model.members]
     alive = [True] * len(keep)
+    if free:
+        parts = model.free_parts()
+        for part in parts:
+            for k in part.members:
+                alive[int(k)] = False
+        if parts:
+            warnings.warn(f"pruned {len(parts)} part(s) the supports do not hold: "
+                          + "; ".join(p.describe() for p in parts), stacklevel=3)
     sup = set(int(s) for s in model.supports)
     starts = np.concatenate([[0], np.cumsum([len(mb) - 1 for mb in model.members])])
     span = [(0, len(mb) - 1) for mb in model.members]
@@ -119,7 +129,8 @@ def prune_model(model, corners: bool = False):
         support_kinds=[model.support_kinds[i] for i in keep_s], support_targets=model.support_targets[keep_s],
         support_tangents=model.support_tangents[keep_s], rest_lengths=np.concatenate(rest),
         reference=model.reference[used], crossings=new[np.flatnonzero(touch >= 2)],
-        eccentricity=model.eccentricity, brace_section=model.brace_section, panels=new[panels])
+        eccentricity=model.eccentricity, brace_section=model.brace_section, panels=new[panels],
+        names=None if model.names is None else [model.names[k] for k, a in enumerate(alive) if a])
 
 
 def partial_cells(trimmed, nodes: np.ndarray, tol: float = 1e-6) -> np.ndarray:

@@ -11,7 +11,16 @@ From the erected (prestressed) state, with the bracing fitted stress-free in the
 - deflection of the SLS combinations against a limit (span/200 by default);
 - linear buckling factor of the ULS combinations about the erection prestress, against a minimum;
 - stiffness ratio braced / unbraced: max displacement of the unbraced grid over that of the braced
-  one under the same load.
+  one under the same load;
+- deviation of the erected shape from the design (the design surface, or the model's reference
+  geometry), max against a limit (span/100 by default), RMS reported;
+- stability of the erected equilibrium: its tangent stiffness must be positive definite
+  (ErectedShape.stable, gscad.analysis.stability).
+
+Each check of the verdict is a :class:`CheckItem` (``Checks.items``) whose utilisation is <= 1 when it
+passes: value / limit for a quantity bounded above (stresses, deflection, deviation), limit / value for
+one bounded below (the buckling factor; the first natural frequency of the erected state against the
+frequency of the positive-definiteness threshold).
 """
 
 from __future__ import annotations
@@ -25,9 +34,51 @@ from gscad.analysis import frame as fr
 from gscad.analysis.loads import LoadSet
 from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import ErectedShape, relax
+from gscad.analysis.stability import frequency
 from gscad.errors import InputError
 
-__all__ = ["CombinationResult", "Checks", "check", "combined_stress", "stiffness_ratio", "nonlinear_response"]
+__all__ = ["CheckItem", "CombinationResult", "Checks", "check", "combined_stress", "design_deviation",
+           "stiffness_ratio", "nonlinear_response", "support_span"]
+
+
+@dataclass
+class CheckItem:
+    """One check of the verdict: ``passed`` when ``utilisation`` <= 1.
+
+    Attributes:
+        name: "erection stress", "stress", "deflection", "buckling", "deviation" or "stability".
+        value: the figure checked, in ``unit``.
+        limit: its limit, in ``unit``.
+        utilisation: value / limit (upper bounds) or limit / value (lower bounds; inf when value <= 0).
+        passed: the verdict.
+        unit: "Pa", "m", "Hz" or "" (a factor).
+        detail: where / what governs (combination, node and its coordinates, ...).
+    """
+
+    name: str
+    value: float
+    limit: float
+    utilisation: float
+    passed: bool
+    unit: str
+    detail: str = ""
+
+    @classmethod
+    def upper(cls, name: str, value: float, limit: float, unit: str, detail: str = "") -> "CheckItem":
+        """A value that must stay <= limit (> 0): utilisation value / limit."""
+        u = value / limit
+        return cls(name, float(value), float(limit), float(u), bool(u <= 1.0), unit, detail)
+
+    @classmethod
+    def lower(cls, name: str, value: float, limit: float, unit: str, detail: str = "") -> "CheckItem":
+        """A value that must stay >= limit (> 0): utilisation limit / value (inf when value <= 0)."""
+        u = limit / value if value > 0 else math.inf
+        return cls(name, float(value), float(limit), float(u), bool(u <= 1.0), unit, detail)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["verdict"] = "PASS" if self.passed else "FAIL"
+        return d
 
 
 @dataclass
@@ -62,6 +113,18 @@ class Checks:
     stiffness_ratio: float | None = None
     compliance_ratio: float | None = None
     messages: list[str] = field(default_factory=list)
+    #: m — largest / RMS distance of the erected nodes to the design (None: not checked)
+    deviation_max: float | None = None
+    deviation_rms: float | None = None
+    deviation_limit: float | None = None
+    #: model node of the largest deviation, and what the deviation is measured against
+    deviation_node: int = -1
+    deviation_point: list[float] | None = None
+    deviation_reference: str = ""
+    #: stability of the erected equilibrium (ErectedShape.stable, .min_eigenvalue, .eigenvalue_tolerance, 1/s²)
+    erection_stable: bool | None = None
+    erection_min_eigenvalue: float | None = None
+    erection_eigenvalue_tolerance: float | None = None
 
     @property
     def erection_ok(self) -> bool:
@@ -81,8 +144,54 @@ class Checks:
                    for c in self.combinations)
 
     @property
+    def deviation_ok(self) -> bool:
+        return self.deviation_max is None or self.deviation_max <= self.deviation_limit
+
+    @property
+    def stability_ok(self) -> bool:
+        return self.erection_stable is not False
+
+    @property
     def passed(self) -> bool:
-        return self.erection_ok and self.stress_ok and self.deflection_ok and self.buckling_ok
+        """Every item passes."""
+        return all(item.passed for item in self.items)
+
+    @property
+    def items(self) -> list[CheckItem]:
+        """The checks of the verdict, in this order: erection stress, stress (ULS), deflection (SLS),
+        buckling (ULS, when computed), deviation (when checked), stability (when assessed)."""
+        out = [CheckItem.upper("erection stress", self.erection_stress_max, self.erection_allowable, "Pa",
+                               "erection alone (permanent) against the long-term allowable")]
+        uls = [c for c in self.combinations if c.limit_state == "ULS"]
+        sls = [c for c in self.combinations if c.limit_state == "SLS"]
+        if uls:
+            g = max(uls, key=lambda c: c.max_stress)
+            out.append(CheckItem.upper("stress", g.max_stress, self.load_allowable, "Pa",
+                                       f"{g.name}, element {g.worst_element}, erection + load, short-term allowable"))
+        if sls:
+            g = max(sls, key=lambda c: c.max_displacement)
+            out.append(CheckItem.upper("deflection", g.max_displacement, self.deflection_limit, "m", g.name))
+        bf = [c for c in self.combinations if c.buckling_factor is not None]
+        if bf:
+            g = min(bf, key=lambda c: c.buckling_factor)
+            out.append(CheckItem.lower("buckling", g.buckling_factor, self.min_buckling_factor, "",
+                                       f"{g.name}, mode largest at node {g.buckling_node}"))
+        if self.deviation_max is not None:
+            where = ("" if self.deviation_point is None
+                     else " (" + ", ".join(f"{c:.3f}" for c in self.deviation_point) + ") m")
+            out.append(CheckItem.upper("deviation", self.deviation_max, self.deviation_limit, "m",
+                                       f"from the {self.deviation_reference}, RMS {self.deviation_rms:.4g} m, "
+                                       f"largest at node {self.deviation_node}{where}"))
+        if self.erection_stable is not None:
+            lam, tol = self.erection_min_eigenvalue, self.erection_eigenvalue_tolerance
+            item = CheckItem.lower("stability", frequency(lam), frequency(tol), "Hz",
+                                   f"first natural frequency of the erected state (ω² = {lam:.4g} 1/s²); "
+                                   + ("tangent stiffness positive definite" if self.erection_stable else
+                                      "tangent stiffness NOT positive definite: the erected equilibrium is "
+                                      + ("unstable" if lam < -tol else "neutral (a mechanism)")))
+            item.passed = bool(self.erection_stable)
+            out.append(item)
+        return out
 
     @property
     def buckling_factor(self) -> float | None:
@@ -115,17 +224,23 @@ class Checks:
         return max(pool, key=key)
 
     def to_dict(self) -> dict:
+        """The fields, the verdicts and ``items``: each check's value, limit, utilisation and verdict."""
         d = {k: v for k, v in self.__dict__.items() if k != "combinations"}
         d["combinations"] = [c.to_dict() for c in self.combinations]
         d.update(type="Checks", passed=self.passed, erection_ok=self.erection_ok, stress_ok=self.stress_ok,
-                 deflection_ok=self.deflection_ok, buckling_ok=self.buckling_ok)
+                 deflection_ok=self.deflection_ok, buckling_ok=self.buckling_ok, deviation_ok=self.deviation_ok,
+                 stability_ok=self.stability_ok, items=[i.to_dict() for i in self.items])
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "Checks":
         keys = ("erection_stress_max", "erection_allowable", "load_allowable", "deflection_limit",
                 "min_buckling_factor", "stiffness_ratio", "compliance_ratio", "messages")
-        return cls(combinations=[CombinationResult(**c) for c in d["combinations"]], **{k: d[k] for k in keys})
+        optional = ("deviation_max", "deviation_rms", "deviation_limit", "deviation_node", "deviation_point",
+                    "deviation_reference", "erection_stable", "erection_min_eigenvalue",
+                    "erection_eigenvalue_tolerance")
+        return cls(combinations=[CombinationResult(**c) for c in d["combinations"]], **{k: d[k] for k in keys},
+                   **{k: d[k] for k in optional if k in d})
 
 
 def check(
@@ -140,6 +255,9 @@ def check(
     braced: bool = True,
     ratio_combination: str | None = None,
     nonlinear: bool = False,
+    design_surface=None,
+    deviation_limit: float | None = None,
+    span: float | None = None,
 ) -> Checks:
     """Run every combination of ``loads`` on the erected model and check it.
 
@@ -153,20 +271,39 @@ def check(
             first SLS combination); None and no bracing in the model: no ratio.
         nonlinear: also solve each combination geometrically nonlinearly from the erected state
             (nonlinear_response) and report its largest displacement in ``nonlinear_displacement``.
+        design_surface: the design surface (a gscad Surface, anything with a vectorised
+            ``closest_point(xyz) -> (uv, points)``): the deviation is the distance of each erected node to
+            it; None: to the model's reference geometry (the compass mesh, ``ErectedShape.deviation``).
+        deviation_limit: largest deviation of an erected node from the design, m (default span/100).
+        span: m, for the default limits (default :func:`support_span`, the largest plan distance
+            between two supports).
+
+    The model must hold every part (see StructuralModel.free_parts): InputError otherwise. The stability
+    item comes from ``erected.stable`` (absent when the erection did not assess it).
     """
     model.require_supports()
     if erected.nodes.shape != model.nodes.shape:
         raise InputError("the erected shape does not belong to this model (node count differs)")
     if not erected.converged:
         raise InputError(f"the erection did not converge ({erected.message}): relax further before checking")
-    limit = model.span() / 200.0 if deflection_limit is None else float(deflection_limit)
+    model.require_held(include_bracing=braced)
+    if span is None and (deflection_limit is None or deviation_limit is None):
+        span = support_span(model)
+    limit = span / 200.0 if deflection_limit is None else float(deflection_limit)
     if not limit > 0:
         raise InputError(f"deflection_limit {limit:g} m must be > 0")
+    dev_limit = span / 100.0 if deviation_limit is None else float(deviation_limit)
+    if not dev_limit > 0:
+        raise InputError(f"deviation_limit {dev_limit:g} m must be > 0")
+    dev = design_deviation(model, erected, design_surface)
+    used = np.zeros(model.n_nodes, dtype=bool)
+    used[model.elements[erected.active].ravel()] = True
+    worst_node = int(np.flatnonzero(used)[np.argmax(dev[used])])
     frame = fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=braced)
     A, inertia, _, v, _ = model.element_sections()
     K = frame.stiffness()
     free = frame.free
-    lu = fr._factor(K[free][:, free], "model")
+    lu = fr._factor(K[free][:, free], "model", frame)
     results = []
     mat = model.material
     for combo in loads.combinations:
@@ -176,7 +313,7 @@ def check(
         u = np.zeros(frame.ndof)
         u[free] = lu.solve(f[free])
         if not np.all(np.isfinite(u)):
-            raise InputError("the model is a mechanism under this load: add supports or bracing")
+            raise InputError(fr.mechanism_message(frame, K[free][:, free], "model"))
         res = fr._result(frame, K, u, f)
         sigma = combined_stress(erected, res, A, inertia, v)
         worst = int(np.argmax(sigma))
@@ -205,7 +342,35 @@ def check(
     return Checks(erection_stress_max=erected.stress_max, erection_allowable=mat.allowable("long"),
                   load_allowable=mat.allowable("short"), deflection_limit=limit,
                   min_buckling_factor=float(min_buckling_factor), combinations=results, stiffness_ratio=ratio,
-                  compliance_ratio=cratio)
+                  compliance_ratio=cratio, deviation_max=float(dev[used].max()),
+                  deviation_rms=float(np.sqrt(np.mean(dev[used] ** 2))), deviation_limit=dev_limit,
+                  deviation_node=worst_node, deviation_point=erected.nodes[worst_node].tolist(),
+                  deviation_reference="compass mesh" if design_surface is None else "design surface",
+                  erection_stable=erected.stable, erection_min_eigenvalue=erected.min_eigenvalue,
+                  erection_eigenvalue_tolerance=erected.eigenvalue_tolerance)
+
+
+def support_span(model: StructuralModel) -> float:
+    """The largest plan (x, y) distance between two support targets, m (the model's plan extent when it
+    has fewer than two supports)."""
+    pts = model.support_targets[:, :2]
+    if len(pts) < 2:
+        return model.span()
+    d = pts[:, None, :] - pts[None, :, :]
+    return float(np.sqrt((d ** 2).sum(-1)).max())
+
+
+def design_deviation(model: StructuralModel, erected: ErectedShape, design_surface=None) -> np.ndarray:
+    """(n,) float, m — distance of each erected node to the design surface (its closest point, within the
+    surface's bounds), or to the model's reference geometry when ``design_surface`` is None."""
+    x = erected.nodes
+    if design_surface is None:
+        return np.linalg.norm(x - model.reference, axis=1)
+    if not callable(getattr(design_surface, "closest_point", None)):
+        raise InputError(f"design_surface must be a gscad Surface (with closest_point), not "
+                         f"{type(design_surface).__name__}")
+    _, pts = design_surface.closest_point(x)
+    return np.linalg.norm(x - np.asarray(pts, dtype=float).reshape(x.shape), axis=1)
 
 
 def combined_stress(erected: ErectedShape, result: fr.FrameResult, A: np.ndarray, inertia: np.ndarray,

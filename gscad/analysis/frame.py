@@ -60,6 +60,7 @@ class Frame:
         E, G: moduli, Pa. ref: (E, 3) reference vectors of the local z axes.
         releases: (E, 12) bool released end DOFs. dofs: (E, 12) global DOF numbers (-1 = released).
         ndof: number of DOFs. fixed: (ndof,) bool restrained DOFs.
+        member_of: (e,) int — the model member of each model element.
     """
 
     x: np.ndarray
@@ -79,6 +80,7 @@ class Frame:
     fixed: np.ndarray
     n_model: int
     n_model_elements: int
+    member_of: np.ndarray | None = None
 
     @property
     def free(self) -> np.ndarray:
@@ -348,7 +350,8 @@ def build_frame(
     fixed |= ~used  # DOFs no element touches
     return Frame(x=X, node_of=node_of_arr, elements=elements, model_element=model_element, A=A_f, Iy=Iy_f,
                  Iz=Iz_f, J=J_f, E=model.material.E, G=model.material.G, ref=ref, releases=rel, dofs=dofs,
-                 ndof=ndof, fixed=fixed, n_model=n, n_model_elements=model.n_elements)
+                 ndof=ndof, fixed=fixed, n_model=n, n_model_elements=model.n_elements,
+                 member_of=model.element_member.copy())
 
 
 @dataclass
@@ -379,15 +382,52 @@ class FrameResult:
         return {k: v.tolist() for k, v in self.__dict__.items()} | {"type": "FrameResult"}
 
 
-def _factor(K: sp.csr_matrix, what: str):
-    """Sparse LU of a symmetric stiffness (symmetric ordering: several times faster than COLAMD)."""
+def _factor(K: sp.csr_matrix, what: str, frame: "Frame | None" = None):
+    """Sparse LU of a symmetric stiffness (symmetric ordering: several times faster than COLAMD); a
+    singular one raises InputError saying where the mechanism is (with ``frame``, the free-DOF frame)."""
     try:
         lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
     except RuntimeError:
-        raise InputError(f"the {what} is a mechanism (singular stiffness): add supports, fix the free "
-                         "rotations of straight bars or brace the grid") from None
+        raise InputError(mechanism_message(frame, K, what)) from None
     return lu
+
+
+def mechanism_message(frame: "Frame | None", Kff: sp.spmatrix, what: str = "model") -> str:
+    """"the model is a mechanism ...: it moves most at node 12 (x, y, z) m (members ...)": the (up to 3)
+    nodes where the null vector of the free-DOF stiffness ``Kff`` (the eigenvector of its smallest
+    eigenvalue) moves most (its translations; its rotations if it does not translate), with the members
+    attached."""
+    head = f"the {what} is a mechanism (singular stiffness)"
+    advice = ": add supports, fix the free rotations of straight bars or brace the grid"
+    if frame is None or Kff.shape[0] < 2:
+        return head + advice
+    from gscad.analysis.stability import tangent_stability
+
+    mode = np.zeros(frame.ndof)
+    mode[frame.free] = np.abs(tangent_stability(Kff, np.ones(Kff.shape[0])).mode)
+    # the frame node of every DOF: translations 3 i..3 i + 2, rotation groups through the element ends
+    node = np.repeat(np.arange(len(frame.x)), 3)
+    node = np.r_[node, np.zeros(frame.ndof - len(node), dtype=np.int64)]
+    for end in (0, 1):
+        d = frame.dofs[:, 6 * end + 3:6 * end + 6]
+        ok = d >= 0
+        node[d[ok]] = np.repeat(frame.elements[:, end], 3).reshape(-1, 3)[ok]
+    # translations first (a swinging part); the rotations when nothing translates (a bar spinning on its axis)
+    nt = 3 * len(frame.x)
+    part = slice(0, nt) if mode[:nt].max() > 1e-6 * mode.max() else slice(nt, None)
+    motion = np.zeros(frame.n_model)
+    np.maximum.at(motion, frame.node_of[node[part]], mode[part])
+    worst = np.flatnonzero(motion >= 0.5 * motion.max())
+    worst = worst[np.argsort(-motion[worst])][:3]
+    at = []
+    for i in worst:
+        el = np.flatnonzero((frame.node_of[frame.elements] == i).any(axis=1) & (frame.model_element >= 0))
+        members = (sorted({int(m) for m in frame.member_of[frame.model_element[el]]})
+                   if len(el) and frame.member_of is not None else [])
+        at.append(f"node {int(i)} ({', '.join(f'{c:.2f}' for c in frame.x[i])}) m"
+                  + (f" (members {', '.join(map(str, members[:4]))})" if members else ""))
+    return f"{head}: it moves most at {'; '.join(at)}{advice}"
 
 
 def _load_vector(frame: Frame, loads: np.ndarray) -> np.ndarray:
@@ -417,7 +457,7 @@ def _linear(frame: Frame, loads: np.ndarray):
     if cache is None:  # the elastic stiffness does not depend on the loads: factor it once per frame
         K = frame.stiffness()
         Kff = K[free][:, free].tocsc()
-        cache = (K, Kff, _factor(Kff, "model"))
+        cache = (K, Kff, _factor(Kff, "model", frame))
         frame.__dict__["_stiffness_cache"] = cache
     K, Kff, lu = cache
     u = np.zeros(frame.ndof)
@@ -425,7 +465,7 @@ def _linear(frame: Frame, loads: np.ndarray):
     res = Kff @ u[free] - f[free]
     scale = max(np.abs(f[free]).max(), 1e-300)
     if not np.all(np.isfinite(u)) or np.abs(res).max() > 1e-6 * scale:
-        raise InputError("the model is a mechanism (the stiffness is singular): add supports or bracing")
+        raise InputError(mechanism_message(frame, Kff, "model"))
     return _result(frame, K, u, f), K, Kff, lu
 
 
@@ -502,7 +542,7 @@ def buckling(
             N0 = np.zeros(len(frame.elements))
             N0[sel] = p[frame.model_element[sel]]
             A = (Kff + frame.geometric_stiffness(N0, free_only=True)).tocsc()
-            lu = _factor(A, "prestressed model")
+            lu = _factor(A, "prestressed model", frame)
             frame.__dict__["_prestress_cache"] = (p.copy(), A, lu)
     if load_stiffness is None:
         B = -frame.geometric_stiffness(N, free_only=True)

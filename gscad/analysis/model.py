@@ -23,7 +23,7 @@ from gscad.analysis._util import merge_points, nearest_nodes, write_json_atomic
 from gscad.errors import InputError
 from gscad.materials import Material, Section, section_from_dict
 
-__all__ = ["StructuralModel", "SUPPORT_KINDS", "restraint_code"]
+__all__ = ["StructuralModel", "FreePart", "SUPPORT_KINDS", "restraint_code"]
 
 SUPPORT_KINDS = ("pinned", "clamped")
 _DOF_NAMES = ("x", "y", "z", "xx", "yy", "zz")
@@ -63,6 +63,34 @@ def _array(name: str, value, shape_tail: tuple[int, ...], dtype=float) -> np.nda
 
 
 @dataclass
+class FreePart:
+    """A connected part of the model that its supports do not hold (found by StructuralModel.free_parts).
+
+    Attributes:
+        nodes: (k,) int — its nodes.
+        members: (j,) int — its members.
+        centroid: (3,) float, m — the mean of its nodes.
+        supports: (s,) int — indices (into model.supports) of the supports on it (empty: it hangs free).
+        names: the names of its members.
+    """
+
+    nodes: np.ndarray
+    members: np.ndarray
+    centroid: np.ndarray
+    supports: np.ndarray
+    names: list[str]
+
+    def describe(self) -> str:
+        """"3 member(s) (bar_i012_003, ...) near (x, y, z) m hang free: ..." (one sentence, no advice)."""
+        shown = ", ".join(self.names[:4]) + (", ..." if len(self.names) > 4 else "")
+        where = ", ".join(f"{c:.2f}" for c in self.centroid)
+        why = ("hang free: they are not connected to a support" if not len(self.supports) else
+               f"can move as a rigid body: their {len(self.supports)} support(s) leave them a mechanism "
+               "(a single pin, or pins on one line)")
+        return f"{len(self.members)} member(s) ({shown}) near ({where}) m {why}"
+
+
+@dataclass
 class StructuralModel:
     """Bars, bracing, crossings and supports of a gridshell.
 
@@ -87,6 +115,7 @@ class StructuralModel:
             surface loads (snow, wind, cladding); empty when unknown. A triangle (the kept parts of the
             cells cut by the outline, between the last nodes and the supports) repeats its last
             corner: ``(a, b, c, c)``.
+        names: one name per member (e.g. the grid's ``bar_i012_003``); None: ``member <k>``.
     """
 
     nodes: np.ndarray
@@ -105,6 +134,7 @@ class StructuralModel:
     eccentricity: float = 0.0
     brace_section: Section | None = None
     panels: np.ndarray | None = None
+    names: list[str] | None = None
     elements: np.ndarray = field(init=False, repr=False)
     element_member: np.ndarray = field(init=False, repr=False)
 
@@ -158,6 +188,10 @@ class StructuralModel:
                        else np.asarray(self.panels, dtype=np.int64).reshape(-1, 4))
         if len(self.panels) and (self.panels.min() < 0 or self.panels.max() >= n):
             raise InputError("a panel refers to a node that does not exist")
+        if self.names is not None:
+            self.names = [str(nm) for nm in self.names]
+            if len(self.names) != len(self.members):
+                raise InputError(f"names must give one name per member ({len(self.members)})")
         p = np.concatenate([mb[:-1] for mb in self.members])
         q = np.concatenate([mb[1:] for mb in self.members])
         self.elements = np.stack([p, q], axis=1)
@@ -218,7 +252,70 @@ class StructuralModel:
         if len(self.supports) == 0:
             raise InputError("the model has no support: give supports (points or 'ends') before applying loads")
 
-    def pruned(self, corners: bool = False) -> "StructuralModel":
+    def member_name(self, k: int) -> str:
+        """Name of member k (``names[k]``, or ``member <k>``)."""
+        return self.names[k] if self.names is not None else f"member {k}"
+
+    def free_parts(self, include_bracing: bool = False) -> list[FreePart]:
+        """The connected parts (members linked through shared nodes) that the supports do not hold: no
+        support on them, or supports that leave them a rigid-body motion that moves their nodes (a
+        single pin: they swing; pins on one line: they turn about it), from the supports' restraint
+        codes. ``include_bracing``: link the parts through the bracing too (False: the erection, where
+        the bracing is not fitted yet). A model without any support is not checked (empty list).
+        """
+        from scipy.linalg import null_space
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        if not len(self.supports):
+            return []
+        n = self.n_nodes
+        act = np.array([include_bracing or self.kinds[k] != "brace" for k in self.element_member])
+        e = self.elements[act]
+        _, lab = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
+                                      directed=False)
+        used = np.zeros(n, dtype=bool)
+        used[e.ravel()] = True
+        restr = self.restraints()
+        eye = np.eye(3)
+        out = []
+        for c in np.unique(lab[used]):
+            nodes = np.flatnonzero((lab == c) & used)
+            sups = np.array([s for s, nd in enumerate(self.supports) if lab[nd] == c and used[nd]], dtype=np.int64)
+            centre = self.nodes[nodes].mean(axis=0)
+            size = max(float(np.linalg.norm(self.nodes[nodes] - centre, axis=1).max()), 1e-12)
+            # rigid motions (a, w) of the part, positions scaled by its size: node p moves a + w × r
+            rows = []
+            for s in sups:
+                r = (self.nodes[self.supports[s]] - centre) / size
+                code = restr[self.supports[s]]
+                rows += [np.r_[eye[d], np.cross(r, eye[d])] for d in range(3) if code[d]]
+                rows += [np.r_[np.zeros(3), eye[d]] for d in range(3) if code[3 + d]]
+            free = null_space(np.array(rows)) if rows else np.eye(6)
+            if free.shape[1]:
+                r = (self.nodes[nodes] - centre) / size
+                cross = np.zeros((len(nodes), 3, 3))  # w × r = -[r]× w
+                cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = r[:, 2], -r[:, 1], r[:, 0]
+                cross[:, 1, 0], cross[:, 2, 0], cross[:, 2, 1] = -r[:, 2], r[:, 1], -r[:, 0]
+                motion = np.concatenate([np.broadcast_to(eye, cross.shape), cross], axis=2).reshape(-1, 6) @ free
+                if np.linalg.norm(motion, 2) <= 1e-8:
+                    continue  # e.g. a straight bar turning about the line through its two pins
+            else:
+                continue
+            members = np.unique(self.element_member[act][np.isin(e[:, 0], nodes)])
+            out.append(FreePart(nodes=nodes, members=members, centroid=centre, supports=sups,
+                                names=[self.member_name(int(k)) for k in members]))
+        return out
+
+    def require_held(self, include_bracing: bool = False) -> None:
+        """Raise InputError naming the parts the supports do not hold (see free_parts)."""
+        parts = self.free_parts(include_bracing)
+        if parts:
+            more = f"; and {len(parts) - 3} more part(s)" if len(parts) > 3 else ""
+            raise InputError("; ".join(p.describe() for p in parts[:3]) + more + ": connect them to a support "
+                             "or prune them (model.pruned(free=True)) before the erection")
+
+    def pruned(self, corners: bool = False, free: bool = False) -> "StructuralModel":
         """Copy without the dangling parts: bar ends beyond their last crossing or support (free cantilevers)
         and members held by fewer than two such nodes, repeated until nothing changes.
 
@@ -226,11 +323,13 @@ class StructuralModel:
         ends); they carry nothing but make floppy corners that govern deflection and buckling.
         ``corners=True`` also drops the L corners: a crossing where every member ends (and that is not
         a support) holds no member, so the end segments that meet there go (a pinned knee of two bar
-        ends is a near-mechanism at the edge of a trimmed grid).
+        ends is a near-mechanism at the edge of a trimmed grid). ``free=True`` first drops the parts the
+        supports do not hold during the erection (free_parts(), bracing not fitted), with a warning that
+        says how many members and where.
         """
         from gscad.analysis._util import prune_model
 
-        return prune_model(self, corners=corners)
+        return prune_model(self, corners=corners, free=free)
 
     # ------------------------------------------------------------------ builders
     @classmethod
@@ -401,7 +500,7 @@ class StructuralModel:
         bars = list(getattr(trimmed, "bars", []))
         if not bars:
             raise InputError("the trimmed grid has no bar: trim a grid that covers the cutting outline")
-        polylines, fams, kinds, sup_pts = [], [], [], []
+        polylines, fams, kinds, sup_pts, names = [], [], [], [], []
         for bar in bars:
             pts = np.asarray(bar.points, dtype=float).reshape(-1, 3)
             if len(pts) > 1:  # a cut that falls on a kept node repeats it: drop the zero-length segment
@@ -417,18 +516,21 @@ class StructuralModel:
             polylines.append(pts)
             fams.append(int(bar.family))
             kinds.append("bar")
+            names.append(str(getattr(bar, "name", f"bar {len(names)}")))
             if start_sup:
                 sup_pts.append(pts[0])
             if end_sup:
                 sup_pts.append(pts[-1])
-        for br in bracing or []:
+        for k, br in enumerate(bracing or []):
             polylines.append(np.asarray(br, dtype=float))
             fams.append(-1)
             kinds.append("brace")
+            names.append(f"brace {k}")
         supports = np.array(sup_pts).reshape(-1, 3) if sup_pts else None
         model = cls.from_members(polylines, section, material, supports=supports, crossings="auto",
                                  support_kind=support_kind, kinds=kinds, families=fams, subdivide=subdivide,
                                  tol=tol, eccentricity=eccentricity, brace_section=brace_section)
+        model.names = names
         grid_nodes = np.asarray(getattr(trimmed, "nodes", np.zeros((0, 0, 3))), dtype=float)
         if grid_nodes.ndim == 3 and grid_nodes.size:
             v = np.isfinite(grid_nodes[..., 0])
@@ -471,6 +573,7 @@ class StructuralModel:
             "crossings": self.crossings.tolist(),
             "eccentricity": self.eccentricity,
             "panels": self.panels.tolist(),
+            "names": self.names,
         }
 
     @classmethod
@@ -492,6 +595,7 @@ class StructuralModel:
                 eccentricity=float(data.get("eccentricity", 0.0)),
                 brace_section=None if bs is None else section_from_dict(bs),
                 panels=np.array(data.get("panels", []), dtype=np.int64).reshape(-1, 4),
+                names=data.get("names"),
             )
         except (KeyError, TypeError) as exc:
             raise InputError(f"not a StructuralModel dictionary (missing or bad field: {exc})") from None

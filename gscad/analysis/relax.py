@@ -49,6 +49,7 @@ import scipy.sparse.linalg as spla
 from gscad.analysis._rod import GRAVITY, RodSystem
 from gscad.analysis._twist import needs_torsion
 from gscad.analysis.model import StructuralModel
+from gscad.analysis.stability import Stability, frequency, tangent_stability
 from gscad.errors import ConvergenceError, InputError
 
 __all__ = ["ErectedShape", "relax", "self_weight_forces"]
@@ -90,6 +91,11 @@ class ErectedShape:
             rule), zeros when the run had no torsion (``torsion`` off).
         directors: (e, 3) float — the material director d1 (the section's ``n`` axis) of each element at
             equilibrium, zeros when the run had no torsion.
+        stable: True if the tangent stiffness at the equilibrium is positive definite, False if not (an
+            unstable or neutral equilibrium), None if not assessed (no support, or ``stability=False``).
+        min_eigenvalue: 1/s² — smallest eigenvalue ω² of the mass-normalised tangent stiffness
+            M^-½ K M^-½ (see :mod:`gscad.analysis.stability`); None if not assessed.
+        eigenvalue_tolerance: 1/s² — ω² under which the stiffness counts as not positive definite.
     """
 
     nodes: np.ndarray
@@ -113,6 +119,9 @@ class ErectedShape:
     external_loads: np.ndarray
     torque: np.ndarray | None = None
     directors: np.ndarray | None = None
+    stable: bool | None = None
+    min_eigenvalue: float | None = None
+    eigenvalue_tolerance: float | None = None
 
     def __post_init__(self) -> None:
         e = len(self.elements)
@@ -127,7 +136,13 @@ class ErectedShape:
 
     @property
     def success(self) -> bool:
-        return self.converged
+        """Converged to an equilibrium not known to be unstable."""
+        return self.converged and self.stable is not False
+
+    @property
+    def frequency(self) -> float | None:
+        """First natural frequency about the equilibrium, Hz, sign(ω²) √|ω²| / 2π (negative: unstable)."""
+        return None if self.min_eigenvalue is None else frequency(self.min_eigenvalue)
 
     @property
     def deviation_max(self) -> float:
@@ -209,6 +224,8 @@ def relax(
     rest_shape: str = "straight",
     support_rotations: np.ndarray | None = None,
     directors: np.ndarray | None = None,
+    stability: bool = True,
+    pushes: int = 3,
 ) -> ErectedShape:
     """Bend the grid into equilibrium.
 
@@ -250,6 +267,12 @@ def relax(
             ``ErectedShape.directors`` to continue a torsion run from its equilibrium (``start`` = its
             nodes); default: along the net's normal (see ``rest_shape``). Zero rows (elements the previous
             run left out, e.g. the bracing) take that default. Torsion model only.
+        stability: assess the equilibrium reached: the smallest eigenvalue of the tangent stiffness
+            (:mod:`gscad.analysis.stability`). If it is negative (an unstable equilibrium, e.g. a
+            straight arch under end shortening), the shape is pushed along the unstable mode (1 % of the
+            model's size) and relaxed again, up to ``pushes`` times; an equilibrium still unstable (or neutral:
+            a mechanism) is reported in ``message`` and ``stable=False`` (ConvergenceError with
+            ``raise_on_failure``). Not assessed for a model without support.
 
     Returns:
         ErectedShape (with ``torque`` and ``directors`` when torsion is on).
@@ -296,6 +319,7 @@ def relax(
             directors = None  # the zeros of a run without torsion
     if torsion is False and rest_shape == "start":
         raise InputError("rest_shape='start' needs the twisting rods: pass torsion=True (or None)")
+    model.require_held(include_bracing)
     if torsion is None:
         torsion = bool(mom is not None or rest_shape == "start" or (rot is not None and np.any(rot != 0))
                        or needs_torsion(model, include_bracing))
@@ -317,7 +341,8 @@ def relax(
                            max_iterations=max_iterations, newton=newton, dr_rtol=dr_rtol,
                            mass_safety=mass_safety, term=term, progress=progress,
                            raise_on_failure=raise_on_failure, moments=mom, rest_shape=rest_shape,
-                           support_rotations=rot, directors=directors)
+                           support_rotations=rot, directors=directors, stability=stability,
+                           pushes=int(pushes))
     sysm = RodSystem.build(model, include_bracing=include_bracing)
     if np.any(fext != 0):
         model.require_supports()
@@ -361,7 +386,71 @@ def relax(
             x, nit2, res = _newton(sysm, x, fext, fixed, tol, res)
             nit += nit2
     converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
-    return _result(model, sysm, x, fext, fixed, converged, message, total_it, res, tol, resets, nit, term)
+    stab = None
+    if stability and np.any(fixed[used] & sysm.fixed[used]):
+        free = ~fixed.ravel()
+        mass = np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3)[free]
+        tries = 0
+        while True:
+            stab = tangent_stability(sysm.hessian(x)[free][:, free], mass, floor=_floor(res, sysm.l0, mass))
+            if not converged or stab.stable or stab.min_eigenvalue > -stab.tolerance or tries >= pushes:
+                break
+            tries += 1  # an unstable equilibrium: push along the unstable mode and relax again
+            step = np.zeros(3 * n)
+            step[free] = stab.mode
+            x = x + _push(x[used]) * step.reshape(-1, 3)
+            x, it, rs, res, tol, ok = _dynamic_relaxation(
+                sysm, x, fext, fixed, rtol, atol, max(max_iterations - total_it, 1), mass_safety, cb, total_it)
+            total_it += it
+            resets += rs
+            if newton:  # only a polish: from the DR hand-over, Newton could go back to the unstable state
+                x, nit2, res = _newton(sysm, x, fext, fixed, tol, res)
+                nit += nit2
+            converged, message = _outcome(res, tol, total_it, "", raise_on_failure)
+        step = np.zeros(3 * n)
+        step[free] = stab.mode
+        message = _stability_message(stab, step.reshape(-1, 3), x, converged, message, tries, raise_on_failure)
+    return _result(model, sysm, x, fext, fixed, converged, message, total_it, res, tol, resets, nit, term, stab)
+
+
+def _push(x: np.ndarray) -> float:
+    """Amplitude of the push along an unstable mode (largest entry 1): 1 % of the diagonal of the box of x, m."""
+    return 0.01 * max(float(np.linalg.norm(x.max(axis=0) - x.min(axis=0))), 1e-9)
+
+
+def _floor(res: float, l0: np.ndarray, mass: np.ndarray) -> float:
+    """ω² (1/s²) that a residual ``res`` (N) can fake: res / (l0_min m_median) (see gscad.analysis.stability)."""
+    return float(res / (l0.min() * np.median(mass))) if len(mass) else 0.0
+
+
+def _node_masses(model: StructuralModel, ep: np.ndarray, eq: np.ndarray, elem: np.ndarray,
+                 l0: np.ndarray) -> np.ndarray:
+    """(n,) lumped nodal masses of the active elements (model elements ``elem``, ends ep/eq), kg."""
+    A = model.element_sections()[0][elem]
+    w = 0.5 * model.material.density * A * l0
+    return np.bincount(ep, w, model.n_nodes) + np.bincount(eq, w, model.n_nodes)
+
+
+def _stability_message(stab: Stability, mode: np.ndarray, x: np.ndarray, converged: bool, message: str,
+                       tries: int, raise_on_failure: bool) -> str:
+    """The run's message with the verdict of an equilibrium that is not stable (mode (n, 3) at the nodes x)."""
+    if stab.stable:
+        return message
+    node = int(np.argmax(np.linalg.norm(mode, axis=1)))
+    where = f"its mode is largest at node {node} ({', '.join(f'{c:.3f}' for c in x[node])}) m"
+    if stab.min_eigenvalue < -stab.tolerance:
+        text = (f"unstable equilibrium: the tangent stiffness has a negative eigenvalue (ω² = "
+                f"{stab.min_eigenvalue:.3g} 1/s², frequency {stab.frequency:.3g} Hz), {where}"
+                + (f"; {tries} push(es) along it did not reach a stable one" if tries else "")
+                + ": start from a perturbed or buckled shape (start=...) or add supports")
+    else:
+        text = (f"neutral equilibrium (a mechanism): the tangent stiffness is singular (ω² = "
+                f"{stab.min_eigenvalue:.3g} 1/s², below {stab.tolerance:.3g}), {where}: hold that part "
+                "(supports, bracing) or prune it (StructuralModel.free_parts, pruned(free=True))")
+    text = ("an " if text[0] == "u" else "a ") + text
+    if converged and raise_on_failure:
+        raise ConvergenceError(f"relaxation reached {text}")
+    return f"{message}, but to {text}" if converged else f"{message}; {text}"
 
 
 def _outcome(res: float, tol: float, iterations: int, message: str, raise_on_failure: bool) -> tuple[bool, str]:
@@ -496,7 +585,8 @@ def _solve_symmetric(K, b):
     raise RuntimeError("singular tangent stiffness")
 
 
-def _result(model, sysm, x, fext, fixed, converged, message, iterations, res, tol, resets, nit, term) -> ErectedShape:
+def _result(model, sysm, x, fext, fixed, converged, message, iterations, res, tol, resets, nit, term,
+            stab: Stability | None) -> ErectedShape:
     E_el = model.n_elements
     g, N, kb = sysm.gradient(x)
     axial = np.zeros(E_el)
@@ -516,5 +606,8 @@ def _result(model, sysm, x, fext, fixed, converged, message, iterations, res, to
                         deviation=dev, axial_force=axial, moment=moment, stress=stress, allowable=float(allowable),
                         utilisation=stress / allowable, elements=model.elements.copy(),
                         element_member=model.element_member.copy(), active=active,
-                        reactions=reactions, external_loads=fext.copy())
+                        reactions=reactions, external_loads=fext.copy(),
+                        stable=None if stab is None else stab.stable,
+                        min_eigenvalue=None if stab is None else stab.min_eigenvalue,
+                        eigenvalue_tolerance=None if stab is None else stab.tolerance)
 

@@ -99,8 +99,11 @@ def _von_mises(P_factor):
     sec = Tube(0.02, 0.002)
     EA = MAT.E * sec.A
     L0 = math.hypot(b, h)
+    # the apex is held in y: on two pins alone the truss could turn about the line through them
     model = StructuralModel.from_members([np.array([[-b, 0, 0], [0, 0, h]]), np.array([[b, 0, 0], [0, 0, h]])],
-                                         sec, MAT, supports="ends")
+                                         sec, MAT, supports=np.array([[-b, 0, 0], [b, 0, 0], [0, 0, h]]),
+                                         support_kind="y")
+    model.support_kinds = ["y" if np.allclose(model.nodes[i], [0, 0, h]) else "pinned" for i in model.supports]
     # exact (not shallow) limit load: max over the apex drop w of P(w) = 2 N (h - w)/L
     def P(w):
         Lw = math.hypot(b, h - w)

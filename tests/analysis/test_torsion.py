@@ -64,24 +64,37 @@ def test_lateral_torsional_buckling_of_cantilever_strip():
     # Prandtl 1899 / Timoshenko & Gere §6.2: a cantilever strip, tip load at the centroid,
     # P_cr = 4.0126 sqrt(EI_z GJ) / L² (EI_z the weak axis). Depth/width = 20: the pre-buckling
     # in-plane deflection raises it by 1/sqrt((1 - EI_z/EI_y)(1 - GJ/EI_y)) - 1 = 0.2 % (Trahair), well
-    # inside the ±3 % bracket. The equilibrium is stable (free-DOF Hessian positive definite) below P_cr
-    # and unstable above.
+    # inside the ±3 % bracket. The in-plane equilibrium is stable (free-DOF Hessian positive definite)
+    # below P_cr and unstable above (relax with no push along the unstable mode stops there and says so);
+    # relax pushes it along that mode to the buckled, stable shape. ErectedShape.min_eigenvalue is the
+    # smallest eigenvalue of M^-1/2 K M^-1/2 (lumped masses), here recomputed densely from the same Hessian.
     sec = Rectangle(0.005, 0.1)  # the lath's depth (n axis) follows +z for a lone polyline
     n = 20
     model = StructuralModel.from_members([_straight(n)], sec, MAT, supports=[[0, 0, 0]],
                                          support_kind="clamped")
     P_cr = 4.0126 * math.sqrt(MAT.E * sec.I_g * MAT.G * sec.J) / L**2
+    from gscad.analysis._twist_relax import _twist_inertia
+    from gscad.analysis.relax import _node_masses
+
     lowest = []
     for factor in (0.97, 1.03):
         F = np.zeros((n + 1, 3))
         F[-1, 2] = -factor * P_cr
-        r = relax(model, loads=F)
-        assert r.converged and r.torsion
+        r = relax(model, loads=F, pushes=0)
+        assert r.converged and r.torsion and np.abs(r.nodes[:, 1]).max() < 1e-9  # in plane
         sysm = TwistSystem.build(model, model.nodes)
         K = sysm.hessian(sysm.state_from(r.nodes, r.directors)).toarray()
         free = np.r_[~sysm.fixed.ravel(), np.ones(sysm.e, dtype=bool)]
         lowest.append(sla.eigvalsh(K[np.ix_(free, free)])[0])
+        mass = np.r_[np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3),
+                     _twist_inertia(model, sysm)][free]
+        s = 1 / np.sqrt(mass)
+        dense = sla.eigvalsh(s[:, None] * K[np.ix_(free, free)] * s[None, :])[0]
+        assert r.min_eigenvalue == pytest.approx(dense, rel=1e-6)
+        assert r.stable is (factor < 1)
     assert lowest[0] > 0 > lowest[1]
+    buckled = relax(model, loads=F)
+    assert buckled.converged and buckled.stable and np.abs(buckled.nodes[:, 1]).max() > 1e-3
 
 
 @dataclass(frozen=True)
