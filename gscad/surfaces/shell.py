@@ -33,8 +33,8 @@ from gscad.units import Unit, check_size, input_unit, scale_shape, unit_scale
 __all__ = ["from_shell", "ShellFit"]
 
 _STEEPEST = 80.0  # degrees: the steepest normal a height field over the mean plane may have
-_SAMPLES = 200  # samples of the faces along their bounding-box diagonal
-_SMOOTH = 1e-4  # weight of the thin-plate penalty on h, relative to the data term
+_SAMPLES = 256  # samples of the faces along their bounding-box diagonal
+_SMOOTH = 1e-3  # weight of the thin-plate penalty on h, relative to the data term
 _ADVICE = "refit it as one surface in your CAD program, or choose one face with --face"
 
 
@@ -373,7 +373,7 @@ def _fit(plan: np.ndarray, h: np.ndarray, origin: np.ndarray, axes: np.ndarray, 
         if residual <= tolerance or n >= max_spans:
             break
         n = min(2 * n, max_spans)
-    g = [np.array([t[i + 1:i + k + 1].mean() for i in range(len(t) - k - 1)]) for t in knots]  # Greville
+    g = [_greville(t, k) for t in knots]
     poles = (origin + g[0][:, None, None] * axes[0] + g[1][None, :, None] * axes[1]
              + coef[..., None] * axes[2])
     return Surface.from_poles(poles, None, knots[0], knots[1], k, k), spans
@@ -396,16 +396,29 @@ def _least_squares(plan: np.ndarray, h: np.ndarray, knots: list[np.ndarray],
     data = (bu.data.reshape(m, k + 1, 1) * bv.data.reshape(m, 1, k + 1)).ravel()
     cols = (bu.indices.reshape(m, k + 1, 1) * nv + bv.indices.reshape(m, 1, k + 1)).ravel()
     a = sparse.csr_matrix((data, (np.repeat(np.arange(m), (k + 1) ** 2), cols)), shape=(m, nu * nv))
-    step = [(t[-1] - t[0]) / (n - k) for t, n in zip(knots, (nu, nv))]
-
-    def diff(n: int, order: int, dx: float):
-        return sparse.diags([[1.0, -1.0], [1.0, -2.0, 1.0]][order - 1], list(range(order + 1)),
-                            shape=(n - order, n)) / dx ** order
-
+    (d1u, d2u), (d1v, d2v) = (_derivatives(_greville(t, k)) for t in knots)
     eye_u, eye_v = sparse.identity(nu), sparse.identity(nv)
-    p = sparse.vstack([sparse.kron(diff(nu, 2, step[0]), eye_v), sparse.kron(eye_u, diff(nv, 2, step[1])),
-                       np.sqrt(2.0) * sparse.kron(diff(nu, 1, step[0]), diff(nv, 1, step[1]))])
+    p = sparse.vstack([sparse.kron(d2u, eye_v), sparse.kron(eye_u, d2v),
+                       np.sqrt(2.0) * sparse.kron(d1u, d1v)])  # h_uu, h_vv, h_uv: the thin-plate energy
     normal, penalty = (a.T @ a).tocsc(), (p.T @ p).tocsc()
     weight = _SMOOTH * normal.diagonal().sum() / penalty.diagonal().sum()
     coef = spsolve(normal + weight * penalty, a.T @ h)
     return coef.reshape(nu, nv), float(np.abs(a @ coef - h).max())
+
+
+def _greville(knots: np.ndarray, k: int) -> np.ndarray:
+    """The Greville abscissae (n,) of a flat knot vector of degree k: u = sum g_i B_i(u)."""
+    return np.array([knots[i + 1:i + k + 1].mean() for i in range(len(knots) - k - 1)])
+
+
+def _derivatives(g: np.ndarray):
+    """First and second divided differences at the Greville abscissae g (n,), sparse (n - 1, n) and
+    (n - 2, n): zero on the coefficients of a linear function (c = g), so the penalty leaves planes be."""
+    from scipy import sparse
+
+    def step(x: np.ndarray):
+        n = len(x)
+        return sparse.diags(1.0 / np.diff(x)) @ sparse.diags([-1.0, 1.0], [0, 1], shape=(n - 1, n))
+
+    d1 = step(g)
+    return d1, step(0.5 * (g[1:] + g[:-1])) @ d1

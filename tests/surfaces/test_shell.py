@@ -127,6 +127,32 @@ def test_a_ring_of_faces_gives_the_hole_as_a_second_loop():
     assert not fit.boundary.is_support(middle[None])[0]  # the nearest edge is the hole's: a free edge
 
 
+def test_a_round_face_continues_smoothly_beyond_its_outline():
+    """Past the outline there is no data: the thin-plate penalty alone shapes the surface there."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire
+    from OCP.BRepLib import BRepLib
+    from OCP.Geom2d import Geom2d_Ellipse
+    from OCP.gp import gp_Ax2d, gp_Dir2d, gp_Pnt2d
+
+    srf = _roof()
+    occ = srf.occ  # one handle for the face and its edge's pcurve
+    ellipse = Geom2d_Ellipse(gp_Ax2d(gp_Pnt2d(0.5, 0.5), gp_Dir2d(1.0, 0.0)), 0.45, 0.4)  # (u, v) in [0, 1]
+    wire = BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(ellipse, occ).Edge()).Wire()
+    face = BRepBuilderAPI_MakeFace(occ, wire, True).Face()
+    BRepLib.BuildCurves3d_s(face)
+    fit = from_shell([face], tolerance=TOL)
+    assert fit.fit.max_deviation <= TOL and len(fit.boundary.loops) == 1
+    perimeter = 1.1 * 2 * math.pi * 9.0  # > the trim's (semi-axes 0.45 x 20 m, 0.4 x 14 m, slopes < 1.1)
+    assert abs(cut(extend(fit, 1.0), fit.boundary).area - _area(face)) <= perimeter * TOL
+    uu, vv = fit.sample_grid(80, 80)
+    d = fit.boundary.signed_distance(fit.evaluate(uu, vv))
+    k = fit.principal_curvatures(uu, vv)
+    bend = np.maximum(np.abs(k.kmax), np.abs(k.kmin))
+    ref = srf.principal_curvatures(*srf.sample_grid(80, 80))
+    roof = np.nanmax(np.maximum(np.abs(ref.kmax), np.abs(ref.kmin)))  # the roof's own bending
+    assert np.nanmax(bend[(d < 0) & (d > -2.0)]) <= 1.25 * roof  # no wrinkle in a band 2 m wide outside
+
+
 def test_two_separate_faces_are_refused():
     srf = _roof()
     faces = _split(srf, 3)
