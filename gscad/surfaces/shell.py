@@ -92,9 +92,9 @@ def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None,
         raise InputError(f"degree {degree} must be 1 to 9 and max_spans {max_spans} at least 1")
     unit, topo = _input_faces(faces, unit)
     size = _size(topo)
-    sewn = _sew(topo, min(tolerance, 1e-3 * size))
+    sewn, drawn = _sew(topo, min(tolerance, 1e-3 * size))
     free = _check_sheet(sewn)
-    patches = [Surface.from_face(f, unit="m", warn_size=False) for f in sewn]
+    patches = [_patch(k, f) for k, f in enumerate(drawn)]
     xyz, normals = _samples(sewn, patches, size / _SAMPLES)
     origin, axes = _mean_plane(xyz, normals)
     loops = [_plan_loop(chain, origin, axes) for chain in _chains(free, 10 * min(tolerance, 1e-3 * size))]
@@ -118,6 +118,16 @@ def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None,
 # ------------------------------------------------------------------------------------------ topology
 def _sheet(n: int) -> str:
     return "the face" if n == 1 else f"the sheet of {n} faces"
+
+
+def _patch(k: int, face: Any) -> Surface:
+    """The Surface and trim of face k as drawn (sewing moves edges a little off the surfaces); taken the
+    FORWARD way (the side up is the sewn face's, see _samples): FaceBoundary.from_face reads the trim of a
+    REVERSED face as a crossed loop."""
+    try:
+        return Surface.from_face(_occ.as_face(face.Oriented(TopAbs_FORWARD)), unit="m", warn_size=False)
+    except (InputError, GeometryError) as exc:
+        raise type(exc)(f"face {k} of the sheet: {exc}") from exc
 
 
 def _input_faces(faces: Any, unit: Unit | None) -> tuple[Unit, list]:
@@ -154,8 +164,9 @@ def _size(faces: list) -> float:
     return float(np.linalg.norm(hi - lo))
 
 
-def _sew(faces: list, tol: float) -> list:
-    """The faces sewn together (shared edges merged, orientations made consistent), in the given order."""
+def _sew(faces: list, tol: float) -> tuple[list, list]:
+    """The faces sewn together (shared edges merged, orientations made consistent), in the given order,
+    and the face given for each (its trim as drawn, on the same surface)."""
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Sewing
 
     sewing = BRepBuilderAPI_Sewing(tol)
@@ -169,8 +180,10 @@ def _sew(faces: list, tol: float) -> list:
         sewn.append(_occ.as_face(ex.Current()))
         ex.Next()
     order = [sewing.Modified(f) if sewing.IsModified(f) else f for f in faces]
-    rank = [next((k for k, g in enumerate(order) if g.IsSame(f)), len(order)) for f in sewn]
-    return [sewn[i] for i in np.argsort(rank, kind="stable")]
+    n = len(faces)
+    rank = [next((k for k, g in enumerate(order) if g.IsSame(f)), n + i) for i, f in enumerate(sewn)]
+    keep = np.argsort(rank)
+    return [sewn[i] for i in keep], [faces[rank[i]] if rank[i] < n else sewn[i] for i in keep]
 
 
 def _edge_uses(faces: list) -> list[tuple[Any, list[tuple[int, Any]]]]:
