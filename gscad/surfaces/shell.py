@@ -107,9 +107,10 @@ def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None,
     srf.fit = ShellFit(float(d.max()), float(np.sqrt(np.mean(d * d))), float(tolerance), len(sewn), len(xyz),
                        spans, origin, axes)
     if d.max() > tolerance:
-        raise GeometryError(f"{_sheet(len(sewn))} lies up to {d.max():.3g} m from the best fit with "
-                            f"{spans[0]} x {spans[1]} spans (tolerance {tolerance:g} m): pass a larger "
-                            f"tolerance or max_spans, or {_ADVICE}")
+        at = ", ".join(f"{x:.3f}" for x in xyz[np.argmax(d)])
+        raise GeometryError(f"{_sheet(len(sewn))} lies up to {d.max():.3g} m from the best fit (at ({at}) m) "
+                            f"with {spans[0]} x {spans[1]} spans (tolerance {tolerance:g} m): "
+                            f"{_crease(sewn, patches)}pass a larger tolerance or max_spans, or {_ADVICE}")
     if warn_size:
         check_size(srf.size, unit, "the faces")
     return srf
@@ -324,11 +325,38 @@ def _samples(faces: list, patches: list[Surface], spacing: float) -> tuple[np.nd
         uu, vv = patch.sample_grid(*(int(np.clip(np.ceil(n / spacing) + 1, 4, 400)) for n in lengths))
         inside = shapely.contains_xy(shapely.Polygon(rings[0], rings[1:]), uu.ravel(), vv.ravel())
         uv = np.vstack([np.column_stack([uu.ravel()[inside], vv.ravel()[inside]])] + rings)
-        n = patch.normal(uv[:, 0], uv[:, 1]) * (-1.0 if f.Orientation() == TopAbs_REVERSED else 1.0)
+        n = patch.normal(uv[:, 0], uv[:, 1]) * _side(f)
         ok = np.all(np.isfinite(n), axis=1)  # not at a collapsed edge (a pole of the surface)
         xyz.append(patch.evaluate(uv[ok, 0], uv[ok, 1]))
         normals.append(n[ok])
     return np.vstack(xyz), np.vstack(normals)
+
+
+def _side(face: Any) -> float:
+    """+1 where the face's normal is its surface's Su x Sv, -1 where the face is REVERSED."""
+    return -1.0 if face.Orientation() == TopAbs_REVERSED else 1.0
+
+
+def _crease(faces: list, patches: list[Surface]) -> str:
+    """'faces a and b meet at a c-degree crease, ...' for the sharpest crease between two sewn faces, if
+    sharper than 5 degrees; else ''."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+    sharpest, pair = 5.0, None
+    for e, use in _edge_uses(faces):
+        if len(use) != 2 or use[0][0] == use[1][0]:
+            continue
+        c = BRepAdaptor_Curve(e)
+        xyz = np.array([c.Value(t).Coord() for t in np.linspace(c.FirstParameter(), c.LastParameter(), 5)])
+        na, nb = (_side(faces[k]) * patches[k].normal(*np.moveaxis(patches[k].closest_point(xyz)[0], -1, 0))
+                  for k in (use[0][0], use[1][0]))
+        angle = float(np.degrees(np.arccos(np.clip(np.min(np.sum(na * nb, axis=1)), -1.0, 1.0))))
+        if angle > sharpest:
+            sharpest, pair = angle, (use[0][0], use[1][0])
+    if pair is None:
+        return ""
+    return (f"faces {pair[0]} and {pair[1]} meet at a {sharpest:.0f}-degree crease, which no smooth surface "
+            "follows; ")
 
 
 def _mean_plane(xyz: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -218,12 +218,24 @@ def test_a_ramp_winding_over_itself_is_refused():
 
 def test_a_tolerance_out_of_reach_is_an_error_with_the_deviation():
     srf = _roof()
-    with pytest.raises(GeometryError, match=r"lies up to .* m from the best fit with 4 x 3 spans"):
+    with pytest.raises(GeometryError, match=r"lies up to .* m from the best fit \(at .*\) with 4 x 3 spans") as err:
         from_shell(_split(srf, 2), tolerance=1e-6, max_spans=4)
+    assert "crease" not in str(err.value)  # the faces of one smooth surface meet tangentially
     with pytest.raises(InputError, match="tolerance"):
         from_shell(_split(srf, 2), tolerance=0.0)
     with pytest.raises(InputError, match="not str"):
         from_shell(["a face"])
+
+
+def test_a_ridge_is_a_crease_no_smooth_surface_follows():
+    import build123d as bd
+
+    slope = math.radians(15.0)  # two roof planes 15 degrees each side of horizontal: a 30-degree crease
+    rise = 5.0 * math.tan(slope)
+    left = bd.Face(bd.Wire.make_polygon([(-5, -4, 0), (0, -4, rise), (0, 4, rise), (-5, 4, 0)], close=True))
+    right = bd.Face(bd.Wire.make_polygon([(0, -4, rise), (5, -4, 0), (5, 4, 0), (0, 4, rise)], close=True))
+    with pytest.raises(GeometryError, match="faces 0 and 1 meet at a 30-degree crease"):
+        from_shell([left, right], unit="m", max_spans=16)
 
 
 def test_the_corpus_polysurface_is_refused_as_a_closed_solid():
