@@ -59,6 +59,11 @@ class ShellFit:
     origin: np.ndarray
     axes: np.ndarray
 
+    def to_dict(self) -> dict:
+        return {"max_deviation": self.max_deviation, "rms_deviation": self.rms_deviation,
+                "tolerance": self.tolerance, "faces": self.faces, "samples": self.samples,
+                "spans": list(self.spans), "origin": self.origin.tolist(), "axes": self.axes.tolist()}
+
 
 def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None, degree: int = 3,
                max_spans: int = 64, warn_size: bool = True) -> Surface:
@@ -67,7 +72,8 @@ def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None,
     Args:
         faces: a list of faces (``TopoDS_Face``, build123d or cadquery Faces), or one shape holding them
             (a TopoDS shell or compound, a build123d Shell or Compound).
-        tolerance: m, the largest distance allowed between the faces and the fitted surface.
+        tolerance: m, the largest distance allowed between the faces and the fitted surface; the faces
+            are sewn with min(tolerance, their size / 1000) (edges closer than that are joined).
         unit: the faces' length unit (as :meth:`Surface.from_face`: default 'mm' for build123d/cadquery
             objects, 'm' for raw TopoDS ones; decided by the first item).
         degree: of the fitted surface in u and v.
@@ -81,7 +87,8 @@ def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None,
 
     Raises:
         InputError: the faces do not form one open, manifold, orientable sheet that is a height field
-            over its mean plane (the message says which and what to do).
+            over its mean plane (the message says which and what to do; faces are numbered in the
+            order given, a shell's in its own order).
         GeometryError: the samples stay farther than ``tolerance`` from the surface with ``max_spans``
             spans: an error rather than a warning, since the tolerance is the promise the outline and
             every later stage rely on; pass a larger ``tolerance`` or ``max_spans``.
@@ -321,8 +328,8 @@ def _samples(faces: list, patches: list[Surface], spacing: float) -> tuple[np.nd
     for f, patch in zip(faces, patches):
         rings = [patch.boundary.loop_points(k) for k in range(len(patch.boundary.loops))]
         grid = patch.evaluate(*patch.sample_grid(9, 9))
-        lengths = (np.linalg.norm(np.diff(grid, axis=a), axis=-1).sum(a).max() for a in (0, 1))
-        uu, vv = patch.sample_grid(*(int(np.clip(np.ceil(n / spacing) + 1, 4, 400)) for n in lengths))
+        lengths = [np.linalg.norm(np.diff(grid, axis=a), axis=-1).sum(a).max() for a in (0, 1)]  # m
+        uu, vv = patch.sample_grid(*(int(np.clip(np.ceil(x / spacing) + 1, 4, 400)) for x in lengths))
         inside = shapely.contains_xy(shapely.Polygon(rings[0], rings[1:]), uu.ravel(), vv.ravel())
         uv = np.vstack([np.column_stack([uu.ravel()[inside], vv.ravel()[inside]])] + rings)
         n = patch.normal(uv[:, 0], uv[:, 1]) * _side(f)
