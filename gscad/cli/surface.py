@@ -53,9 +53,8 @@ def register(app: typer.Typer) -> None:
                 for f in faces:
                     typer.echo(f"  {f.index:>4}  {f.name or '-':<{width}}  {f.kind:<10}  {f.area:>12.6g}  "
                                f"{'yes' if f.trimmed else 'no'}")
-            if face is None and len(faces) != 1:
-                if faces:
-                    typer.echo("choose a face with --face INDEX or --face NAME to see its surface")
+            if face is None and len(faces) > 1:
+                typer.echo("choose a face with --face INDEX or --face NAME to see its surface")
                 return
         srf = load_surface(file, face, units)
         u0, u1, v0, v1 = srf.bounds
