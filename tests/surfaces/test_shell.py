@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -56,6 +57,7 @@ def test_four_faces_give_the_roof_within_the_tolerance(roof_fit):
     srf, fit = roof_fit
     assert fit.fit.faces == 4 and fit.fit.max_deviation <= TOL
     assert fit.fit.rms_deviation <= fit.fit.max_deviation
+    assert json.loads(json.dumps(fit.fit.to_dict()))["spans"] == list(fit.fit.spans)
     p = srf.evaluate(*srf.sample_grid(61, 61)).reshape(-1, 3)  # an independent sample of the original
     assert _distance(fit, p).max() <= TOL
     # the height-field form: a point's (u, v) is its projection onto the plane (poles at the Greville points)
