@@ -38,7 +38,8 @@ def _read(path: str) -> list[dict]:
         return [{"file": name, "face": None, "status": "refused", "message": str(exc)}]
     except Exception as exc:  # noqa: BLE001 - what the test is looking for
         return [{"file": name, "face": None, "status": "error", "message": f"{type(exc).__name__}: {exc}"}]
-    out = [{"file": name, "face": None, "status": "listed", "message": f"{len(faces)} faces"}]
+    out = [{"file": name, "face": None, "status": "listed", "message": f"{len(faces)} faces",
+            "unit": faces[0].unit if faces else ""}]
     for k in _faces_to_read(len(faces)):
         record = {"file": name, "face": k, "kind": faces[k].kind}
         try:
@@ -98,6 +99,16 @@ def test_every_corpus_file_is_read_or_refused_never_crashes():
             p.name for p in files if p.suffix.lower() == ".3dm")):
         assert name in read or not (CORPUS / name).is_file(), name
     assert len(read) >= 0.9 * len(files)
+    units = {r["file"]: r["unit"] for r in records if r["status"] == "listed"}
+    for name, unit in DECLARED.items():
+        assert units.get(name, unit) == unit, (name, units.get(name))
+
+
+# the length units these files declare, read from their text: SI_UNIT(.CENTI.,.METRE.), FOOT, INCH,
+# SI_UNIT($,.METRE.), CONVERSION_BASED_UNIT('UNKNOWN') = 10 mm, and one file mixing mm and INCH parts
+DECLARED = {"OCC22459-TEST2.stp": "cm", "trj3_s1-ac-214.stp": "ft", "tr9_bv1-tc.stp": "in",
+            "bug24746_ENI.stp": "m", "trj2_f1-db-214.stp": "cm", "trj3_d1-pe-214.stp": "mm+in",
+            "bug25013_25013face.stp": "mm", "v3_Terrain.3dm": "mm"}
 
 
 if __name__ == "__main__":  # the worker: python tests/test_corpus.py FILE...
