@@ -509,3 +509,14 @@ def test_truncated_files_are_refused_in_one_line(tmp_path, patch):
     (tmp_path / "cut.3dm").write_bytes(data[: len(data) // 2])
     with pytest.raises(InputError, match=r"not a readable Rhino .3dm file[^\n]*save it again"):
         sio.read_surface(tmp_path / "cut.3dm")
+
+
+def test_load_surface_takes_face_and_units_for_cad_files_only(multi):
+    from gscad.cli.surface import load_surface
+
+    wall = load_surface(str(multi), "1")  # a string of digits is an index, as --face gives it
+    assert np.abs(wall.poles - sio.read_surface(multi, face="wall").poles).max() == 0
+    with pytest.raises(InputError, match="--face applies to CAD files .* not to the demo"):
+        load_surface("demo", face="0")
+    with pytest.raises(InputError, match=r"--units applies to CAD files .* not to a .json surface"):
+        load_surface("surface.json", units="mm")
