@@ -69,14 +69,16 @@ class FaceInfo:
     """One face found in a file.
 
     Attributes:
-        index: position in file order. name: '' when unnamed.
+        index: position in file order.
+        name: '' when unnamed; ``name[k]`` when several faces share a name.
         kind: its surface: 'bspline', 'bezier', 'plane', 'cylinder', 'cone', 'sphere', 'torus',
             'revolution', 'extrusion', 'offset', 'other', or 'none' (a face without a surface).
         area: m², of the trimmed face (NaN when it cannot be measured).
         trimmed: the face's boundary is not just the four sides of its (u, v) box (holes, a curved
             outline): the Surface is the whole box, :meth:`topods` keeps the trim.
         unit: the unit the file's numbers were read in ('mm', 'in', …; the declared one or ``units=``;
-            'mm+in' when a STEP file mixes units), scale: metres per ``unit`` (NaN when mixed).
+            'mm+in' when a STEP file mixes units).
+        scale: metres per ``unit`` (NaN when mixed).
         declared: the unit the file declares ('' for BREP or a .3dm without unit).
     """
 
