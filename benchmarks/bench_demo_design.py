@@ -1,12 +1,17 @@
-"""The demo's structural design study: which of the paper's levers make the demo pass its checks.
+"""The demo's structural design study: which of the paper's levers make the demo pass its checks, with margin.
 
-Each variant runs the whole chain (Design.demo() with one or more choices changed back or further)
-and prints ``name: value unit`` lines: largest erection stress, critical buckling factor (and its
-combination), largest ULS stress, largest SLS deflection, stiffness ratio braced / unbraced (work of the
-loads), deviation from the compass mesh, wall time; then ``ratio: x`` = buckling factor of the chosen
-demo design over that of the original Solidays-like set-up (anchors on the ground, tube 41.7 x 3.5,
-one diagonal per cell, no outline diagonals, the search's best guides), measured in the same run.
-About 15 s per variant (30 s for the demo design, which checks 6 guide trials) on a 2-core machine. ``--quick`` runs only the original and the chosen design.
+Each variant runs the whole chain (Design.demo() with one or more choices of gscad.data.demo.DESIGN changed,
+or another search seed) and prints ``name: value unit`` lines: the guide trial used (and the search's best),
+the utilisation of every check (erection stress / long-term allowable, ULS stress / short-term allowable,
+SLS deflection / limit, buckling minimum / factor, deviation of the erected nodes from the design surface /
+(span / 100), measured here with Surface.closest_point), the largest of them, the margins of the
+structural candidates, passed, wall time; then ``ratio: x`` = largest utilisation of the demo design over
+that of the previous demo design (anchors at z = 0.3, tube 41.7 x 3.5, pitch 1.0, which failed at 1.19),
+measured in the same run. The demo design is chosen so that every utilisation is <= demo.MAX_UTILISATION
+(0.90) for the default seed and for the other seeds and nearby variants below.
+
+About 1 min per variant on a quiet 2-core machine (2-4 min when the cores are shared). ``--quick`` runs
+only the previous and the chosen design; ``--seeds`` only the chosen design with seeds 0, 1, 2.
 """
 
 from __future__ import annotations
@@ -14,74 +19,87 @@ from __future__ import annotations
 import sys
 import time
 
+import numpy as np
+
+from gscad.data import demo
 from gscad.pipeline import Design
 
-ORIGINAL = {"cut": "z=0", "tube": "41.7x3.5", "bracing": "quad-alternate", "outline_bracing": False, "structural": 0}
+PREVIOUS = {"cut": "z=0.3", "tube": "41.7x3.5", "pitch": 1.0}
 VARIANTS = [
-    ("original", ORIGINAL),
-    ("original + outline diagonals", {**ORIGINAL, "outline_bracing": True}),
-    ("original, snap 0.35 pitch", {**ORIGINAL, "snap": 0.35}),
-    ("original, anchors at z=0.3", {**ORIGINAL, "cut": "z=0.3"}),
-    ("original, quad-x bracing", {**ORIGINAL, "bracing": "quad-x"}),
-    ("original, both bracing", {**ORIGINAL, "bracing": "both"}),
-    ("original, tube 41.7x5", {**ORIGINAL, "tube": "41.7x5"}),
-    ("original, pitch 0.8", {**ORIGINAL, "pitch": 0.8}),
-    ("z=0.3, quad-x, outline", {**ORIGINAL, "cut": "z=0.3", "bracing": "quad-x", "outline_bracing": True}),
-    ("z=0.3, quad-x, outline, planar guides", {**ORIGINAL, "cut": "z=0.3", "bracing": "quad-x",
-                                               "outline_bracing": True, "guides": "planar"}),
-    ("z=0.3, quad-x, outline, 41.7x5", {"bracing": "quad-x", "tube": "41.7x5", "structural": 0}),
-    ("z=0.3, both, outline, 41.7x3.5, search's best guides", {"structural": 0}),
-    ("z=0.3, both, outline, 41.7x5, pitch 0.9", {"pitch": 0.9, "tube": "41.7x5", "structural": 0}),
-    ("z=0.3, both, outline, 41.7x5, search's best guides", {"tube": "41.7x5", "structural": 0}),
-    ("z=0.3, both, outline, 41.7x5, 6 guide trials checked", {"tube": "41.7x5"}),
-    ("demo design (z=0.3, both, outline, 41.7x3.5, 6 guide trials checked)", {}),
+    ("previous demo (z=0.3, 41.7x3.5, pitch 1.0)", PREVIOUS),
+    ("z=0.3, 41.7x5, pitch 1.0", {"cut": "z=0.3", "tube": "41.7x5", "pitch": 1.0}),
+    ("z=0.5, 41.7x3.5, pitch 1.0", {"cut": "z=0.5", "tube": "41.7x3.5", "pitch": 1.0}),
+    ("z=0.5, 41.7x5, pitch 1.0", {"cut": "z=0.5", "tube": "41.7x5", "pitch": 1.0}),
+    ("z=0.3, 41.7x5, pitch 0.9", {"cut": "z=0.3", "tube": "41.7x5", "pitch": 0.9}),
+    ("z=0.5, 40x5, pitch 1.0", {"cut": "z=0.5", "tube": "40x5", "pitch": 1.0}),
+    ("z=0.4, 40x6, pitch 1.0", {"cut": "z=0.4", "tube": "40x6", "pitch": 1.0}),
+    ("demo design, seed 1", {"seed": 1}),
+    ("demo design, seed 2", {"seed": 2}),
+    ("demo design", {}),
 ]
+CHOSEN = VARIANTS[-1][0]
 
 
 def run(changes: dict) -> tuple[Design, float]:
-    d = Design.demo()
-    c = d.config
-    for key, value in changes.items():
-        if key == "cut":
-            c.domain.cut = value
-        elif key == "tube":
-            c.section.tube = value
-        elif key == "bracing":
-            c.fabrication.bracing = value
-        elif key == "guides":
-            c.guides.kind = value
-        elif key == "pitch":
-            c.mesh.pitch = value
-        elif key == "structural":
-            c.search.structural = value
-        elif key == "outline_bracing":
-            c.fabrication.outline_bracing = value
-        else:
-            setattr(c.analysis, key, value)
+    saved = demo.DESIGN
+    demo.DESIGN = {**saved, **{k: v for k, v in changes.items() if k in saved}}
+    try:
+        d = Design.demo()
+    finally:
+        demo.DESIGN = saved
+    if "seed" in changes:
+        d.config.search.seed = int(changes["seed"])
     t = time.perf_counter()
     d.run()
     return d, time.perf_counter() - t
 
 
+def utilisations(d: Design) -> dict[str, float]:
+    """Utilisation of every check of a run design (the deviation measured here, limit span / 100)."""
+    ch, e = d.checks, d.erected
+    _, closest = d.target.closest_point(e.nodes)
+    dev = float(np.linalg.norm(e.nodes - closest, axis=1).max())
+    return {"erection": e.stress_max / ch.erection_allowable,
+            "uls": ch.governing("max_stress").max_stress / ch.load_allowable,
+            "sls": ch.governing("max_displacement").max_displacement / ch.deflection_limit,
+            "buckling": ch.min_buckling_factor / ch.buckling_factor,
+            "deviation": dev / (d.model.span() / 100.0)}
+
+
 def main(argv: list[str]) -> None:
-    chosen = [v for v in VARIANTS if v[0] in ("original", VARIANTS[-1][0])] if "--quick" in argv else VARIANTS
-    factors = {}
+    if "--quick" in argv:
+        chosen = [VARIANTS[0], VARIANTS[-1]]
+    elif "--seeds" in argv:
+        chosen = [v for v in VARIANTS if v[0].startswith("demo design")]
+    else:
+        chosen = VARIANTS
+    worst = {}
     for name, changes in chosen:
         d, wall = run(changes)
         ch, e = d.checks, d.erected
-        g = ch.governing("buckling_factor")
-        tag = name.replace(" ", "_").replace(",", "").replace("(", "").replace(")", "").replace("'", "")
-        print(f"{tag}.erection_stress_max: {e.stress_max / 1e6:.1f} MPa")
-        print(f"{tag}.buckling_factor: {ch.buckling_factor:.3f} ({g.name})")
-        print(f"{tag}.uls_stress_max: {ch.governing('max_stress').max_stress / 1e6:.1f} MPa")
+        u = utilisations(d)
+        tag = name.replace(" ", "_").replace(",", "").replace("(", "").replace(")", "").replace("=", "")
+        sc = d.structural_choice
+        print(f"{tag}.guide_trial: {sc[0]['trial'] if sc else d.search.x['trial']} "
+              f"(search's best {d.search.x['trial']})")
+        print(f"{tag}.erection_stress_max: {e.stress_max / 1e6:.1f} MPa (utilisation {u['erection']:.3f})")
+        print(f"{tag}.uls_stress_max: {ch.governing('max_stress').max_stress / 1e6:.1f} MPa "
+              f"(utilisation {u['uls']:.3f})")
         print(f"{tag}.sls_deflection_max: {ch.governing('max_displacement').max_displacement * 1e3:.1f} mm "
-              f"(limit {ch.deflection_limit * 1e3:.0f} mm)")
-        print(f"{tag}.stiffness_ratio: {ch.compliance_ratio:.1f}")
-        print(f"{tag}.deviation_max: {e.deviation_max * 1e3:.0f} mm (mean {e.deviation_mean * 1e3:.0f} mm)")
+              f"(limit {ch.deflection_limit * 1e3:.0f} mm, utilisation {u['sls']:.3f})")
+        print(f"{tag}.buckling_factor: {ch.buckling_factor:.3f} ({ch.governing('buckling_factor').name}; "
+              f"utilisation {u['buckling']:.3f})")
+        print(f"{tag}.deviation_from_surface_max: {u['deviation'] * d.model.span() * 10:.0f} mm "
+              f"(limit span/100 = {d.model.span() * 10:.0f} mm, utilisation {u['deviation']:.3f})")
+        print(f"{tag}.utilisation_max: {max(u.values()):.3f} ({max(u, key=u.get)})")
+        margins = ", ".join(f"{t['trial']}: {t['margin']:.3f}" if t.get("margin") is not None else f"{t['trial']}: -"
+                            for t in sc)
+        print(f"{tag}.candidate_margins: {margins}")
         print(f"{tag}.passed: {ch.passed}")
         print(f"{tag}.wall_time: {wall:.1f} s", flush=True)
-        factors[name] = ch.buckling_factor
-    print(f"ratio: {factors[VARIANTS[-1][0]] / factors['original']:.2f}")
+        worst[name] = max(u.values())
+    if VARIANTS[0][0] in worst and CHOSEN in worst:
+        print(f"ratio: {worst[CHOSEN] / worst[VARIANTS[0][0]]:.2f}")
 
 
 if __name__ == "__main__":

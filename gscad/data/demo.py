@@ -31,7 +31,7 @@ from gscad.materials import Material, Tube
 from gscad.surfaces.surface import Surface
 
 __all__ = ["wireframe", "sketch", "target_surface", "domain_surface", "cutting", "tube", "material",
-           "PROFILE_S", "GUIDE_T", "DESIGN"]
+           "PROFILE_S", "GUIDE_T", "DESIGN", "MAX_UTILISATION"]
 
 # sketch parameters: half-length and half-width (m), side bulge and its exponent, height (m), top
 # flattening, corner twist factor, tilt of one end. Tuned so that the shell is ~300 m² and the curvature
@@ -41,23 +41,34 @@ _A, _B, _BULGE, _BULGE_POWER, _H, _FLAT, _CORNER, _TILT = 8.9, 5.4, 0.1, 1.5, 5.
 
 #: Structural choices of the demo design (``gscad.pipeline.Design.demo``), picked by the measured study of
 #: benchmarks/bench_demo_design.py so that every check passes under the default loads (snow sk = 0.45
-#: kN/m², wind vb = 26 m/s terrain III):
+#: kN/m², wind vb = 26 m/s terrain III) with every utilisation <= :data:`MAX_UTILISATION` (erection stress /
+#: long-term allowable, ULS stress / short-term allowable, SLS deflection / limit, buckling minimum /
+#: factor, deviation of the erected shape from the design surface / (span / 100)), for the default seed
+#: of the guide search and for other seeds. tests/test_demo_verdict.py runs it and asserts that; the
+#: figures of a run are in its report (no figure is quoted here, so none can drift). The previous
+#: design (anchors at z = 0.3, tube 41.7 x 3.5, pitch 1.0) was on a knife-edge: its erection stress and
+#: buckling factor moved across their limits from one guide trial to the next.
 #:
-#: - ``cut``: the anchors on a plane 0.3 m above the ground (a low curb or sill): cutting the bottom
-#:   30 cm off removes the corners where the net's bars meet the ground with the largest geodesic
-#:   curvature (erection stress 159 -> 122 MPa, under the 133 MPa long-term allowable); the shell
-#:   keeps 266 of its 296 m²;
+#: - ``cut``: the anchors on a plane 0.5 m above the ground (a curb or sill): cutting the bottom half
+#:   metre off removes the corners where the bars meet the ground with the largest geodesic curvature;
+#: - ``pitch``: 0.9 m (the paper's 1.0 m on the Solidays shell): more bars across the flat windward long
+#:   wall, which raises the buckling factor and keeps the erected shape closer to the design surface;
 #: - ``bracing``: continuous diagonal tubes in both directions ("both", two bracing layers), also
-#:   triangulating the cut cells along the outline (``outline_bracing``): the windward long wall, the
-#:   flattest part of the shell, buckles locally under the Eurocode vault pressure (A zone, cpe +0.74)
-#:   with one diagonal per cell (buckling factor 0.9);
-#: - ``tube``: the Solidays tube, 41.7 x 3.5 mm (a 5 mm wall raises the buckling factor to 3.9, but
-#:   the 3.5 mm catalogue tube of the paper passes with this bracing: 3.37 vs the minimum 3);
-#: - ``structural``: the 6 best guide trials of the search are erected and checked, the one whose
-#:   worst check has the largest margin is kept (the buckling factor varies by 1.5x between trials of
-#:   similar Eq. 3 stress).
-DESIGN = {"cut": "z=0.3", "tube": "41.7x3.5", "bracing_tube": "", "bracing": "both", "guides": "geodesic",
-          "pitch": 1.0, "snap": 0.2, "outline_bracing": True, "structural": 6}
+#:   triangulating the cut cells along the outline (``outline_bracing``): with one diagonal per cell the
+#:   windward long wall, the flattest part of the shell, buckles locally under the Eurocode vault
+#:   pressure (A zone, cpe +0.74);
+#: - ``tube``: Ø 40 x 6 mm, a little slimmer than the Solidays tube (41.7 x 3.5) and with a thicker wall:
+#:   the erection stress E v / R falls with the diameter (v = 20 mm instead of 20.85 mm) while the
+#:   bending stiffness grows (I = 9.55 cm⁴ instead of 7.73 cm⁴), which the buckling factor needs;
+#: - ``structural``: the 6 best guide trials of the search are erected and checked, the one whose worst
+#:   check has the largest margin is kept (gscad.stages.check_margin: every check of the verdict). The
+#:   erection stress, the buckling factor and the deviation vary widely between trials of similar Eq. 3
+#:   stress, so one trial is a gamble; the best of six, with this pitch, tube and cut, has kept a margin
+#:   for every seed tried (bench_demo_design.py --seeds).
+DESIGN = {"cut": "z=0.5", "tube": "40x6", "bracing_tube": "", "bracing": "both", "guides": "geodesic",
+          "pitch": 0.9, "snap": 0.2, "outline_bracing": True, "structural": 6}
+#: the largest utilisation of any check the demo design is chosen for (tests/test_demo_verdict.py)
+MAX_UTILISATION = 0.90
 
 #: sketch parameter s of the transverse sections (profiles); s = ±1 are outline curves
 PROFILE_S = (-1.0, -0.5, 0.0, 0.5, 1.0)
