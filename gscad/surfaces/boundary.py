@@ -114,6 +114,15 @@ class BoundaryCurve:
         return cls(knots, int(bs.Degree()), poles, weights, *((a, b) if t0 <= t1 else (b, a)))
 
 
+def _polyline_distance(points: np.ndarray, poly: np.ndarray) -> float:
+    """Largest distance of points (n, 3) to the polyline poly (m, 3), m."""
+    a, ab = poly[:-1], np.diff(poly, axis=0)
+    t = np.clip(np.einsum("nmi,mi->nm", points[:, None] - a[None], ab) / np.maximum(np.einsum("mi,mi->m", ab, ab),
+                                                                                    1e-300), 0.0, 1.0)
+    d = np.linalg.norm(points[:, None] - (a[None] + t[..., None] * ab[None]), axis=-1)
+    return float(d.min(axis=1).max())
+
+
 def _has_pcurves(face) -> bool:
     from OCP.BRep import BRep_Tool
     from OCP.TopAbs import TopAbs_EDGE
@@ -166,8 +175,8 @@ class FaceBoundary:
 
         ``surface`` must have the face's (u, v) and be the face's surface scaled by ``scale`` (metres
         per unit of the face), as ``Surface.from_face`` makes it. Raises GeometryError when the trim
-        curves do not lie on it (to ``tol``, m; default 1e-6 x the surface's size, beyond the edges'
-        own tolerance).
+        curves on it lie off the edges' 3D curves by more than the edges' tolerance plus ``tol`` (m;
+        default 1e-4 x the surface's size): a face on another surface, or a broken file.
         """
         from OCP.BRep import BRep_Tool
         from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
@@ -209,22 +218,22 @@ class FaceBoundary:
                 rev = (edge.Orientation() == TopAbs_REVERSED) != (f.Orientation() == TopAbs_REVERSED)
                 curve = BoundaryCurve.from_geom2d(pc, *((last, first) if rev else (first, last)))
                 loop.append(curve)
-                if not BRep_Tool.Degenerated_s(edge):  # 3D curve and pcurve share their parameter
+                if not BRep_Tool.Degenerated_s(edge):  # the trim on the surface vs the edge's own 3D curve
                     c3 = BRepAdaptor_Curve(edge)
-                    ts = np.linspace(first, last, 9)
-                    xyz = scale * np.array([c3.Value(float(t)).Coord() for t in ts])
-                    uv = np.array([adaptor.Value(float(t)).Coord() for t in ts])
-                    gap = np.linalg.norm(xyz - surface.evaluate(uv[:, 0], uv[:, 1]), axis=1).max()
-                    worst = max(worst, float(gap) - scale * BRep_Tool.Tolerance_s(edge))
+                    t3 = np.linspace(c3.FirstParameter(), c3.LastParameter(), 257)
+                    poly = scale * np.array([c3.Value(float(t)).Coord() for t in t3])
+                    on = surface.evaluate(*curve.evaluate(np.linspace(0.0, 1.0, 9))[0].T)
+                    worst = max(worst, _polyline_distance(on, poly) - scale * BRep_Tool.Tolerance_s(edge))
                 we.Next()
             if loop:
                 loops.append(loop)
         if not loops:
             raise GeometryError("the face has no boundary wire: it cannot give a cutting outline")
-        limit = 1e-6 * max(surface.size, 1e-3) if tol is None else float(tol)
+        limit = 1e-4 * max(surface.size, 1e-3) if tol is None else float(tol)
         if worst > limit:
-            raise GeometryError(f"the face's trim curves lie up to {worst:.3g} m off its surface: the face is "
-                                "not on the surface given (convert both with Surface.from_face)")
+            raise GeometryError(f"the face's trim curves lie up to {worst:.3g} m off its edges (beyond the edges' "
+                                f"tolerance; {limit:.3g} m allowed): the face is not on the surface given (convert "
+                                "both with Surface.from_face) or its file is inconsistent (repair the face in CAD)")
         return cls(surface, loops)
 
     # ------------------------------------------------------------------ geometry
