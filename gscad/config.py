@@ -303,6 +303,7 @@ class AnalysisConfig(_Section):
     run: bool = True  #: erect the grid and check it under load
     deflection_limit: float = 200.0  #: span / this (span: the largest plan distance between two supports)
     buckling_min: float = 3.0  #: smallest acceptable critical load factor
+    deviation_limit: float = 100.0  #: span / this: largest distance of an erected node from the design surface
     buckling: bool = True  #: compute the linear buckling factor of every ULS combination
     snap: float = 0.2  #: cut end stubs shorter than this fraction of the pitch are dropped (anchor at the last crossing)
     supports: str = "pinned"  #: anchors "pinned" or "clamped"
@@ -536,6 +537,7 @@ def _check_values(cfg: DesignConfig) -> None:
         _one_of("loads.wind.terrain", cfg.loads.wind.terrain, ("0", "I", "II", "III", "IV"))
     _positive("analysis.deflection_limit", cfg.analysis.deflection_limit)
     _positive("analysis.buckling_min", cfg.analysis.buckling_min)
+    _positive("analysis.deviation_limit", cfg.analysis.deviation_limit)
     if not all(isinstance(f, (int, float)) and not isinstance(f, bool) and f > 0 for f in cfg.analysis.nonlinear_factors):
         raise InputError(f"analysis.nonlinear_factors = {cfg.analysis.nonlinear_factors!r} must be a list of numbers > 0")
     if not 0 <= cfg.analysis.snap < 1:

@@ -133,10 +133,13 @@ def test_the_stage_commands_reproduce_the_run(dome_design, tmp_path):
     cli_checks = json.loads((tmp_path / "ana" / "checks.json").read_text())
     _same_numbers(run_checks, cli_checks, "checks")
     assert run_checks["combinations"] and run_checks["deflection_limit"] > 0
+    # the deviation is measured from the design surface in both (the CLI's from its --config's shape stage)
+    assert run_checks["deviation_reference"] == "design surface" and run_checks["deviation_max"] is not None
     # the deflection limit is the distance between the two farthest supports (in plan) / 200
     sup = np.asarray(design.trimmed.supports)[:, :2]
     span = max(np.linalg.norm(p - q) for p in sup for q in sup)
     assert cli_checks["deflection_limit"] == pytest.approx(span / 200.0, rel=1e-12)
+    assert cli_checks["deviation_limit"] == pytest.approx(span / 100.0, rel=1e-12)
     # the built members and connector masses are what is analysed: a fabrication without outline
     # members or without connector mass gives other checks
     assert main(["analyse", str(out / "mesh" / "grid.json"), "--config", str(toml), "--out",

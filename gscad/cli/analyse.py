@@ -87,6 +87,9 @@ def register(app: typer.Typer) -> None:
             "analysis.deflection_limit")),
         buckling_min: Optional[float] = typer.Option(None, "--buckling-min", help=help_for(
             "Smallest acceptable buckling factor.", "analysis.buckling_min")),
+        deviation_limit: Optional[float] = typer.Option(None, "--deviation-limit", help=help_for(
+            "Largest deviation of the erected shape from the design surface: span / this.",
+            "analysis.deviation_limit")),
         buckling: Optional[bool] = typer.Option(None, "--buckling/--no-buckling", help=help_for(
             "Linear buckling per ULS combination.", "analysis.buckling")),
         snap: Optional[float] = typer.Option(None, "--snap", help=help_for(
@@ -102,7 +105,8 @@ def register(app: typer.Typer) -> None:
             "analysis.nonlinear_factors")),
         design_surface: Optional[str] = typer.Option(
             None, "--design-surface", help="The surface built (e.g. shape/target.step of 'gscad run'), for the "
-                                           "deviation of the erected shape (default: the grid's own geometry)."),
+                                           "deviation of the erected shape (default: with --config, the surface "
+                                           "its shape stage builds; without, the grid's own geometry)."),
         gwa: Optional[Path] = typer.Option(None, "--gwa",
                                            help="GSA .gwa file of the erected model (default OUT/model.gwa)."),
     ) -> None:
@@ -132,6 +136,7 @@ def register(app: typer.Typer) -> None:
             **built_options, "section.tube": ("--tube", tube), "section.bracing": ("--bracing-tube", bracing_tube),
             "material.name": ("--material", material), "loads.cladding": ("--cladding", cladding),
             "analysis.deflection_limit": ("--deflection-limit", deflection_limit),
+            "analysis.deviation_limit": ("--deviation-limit", deviation_limit),
             "analysis.buckling_min": ("--buckling-min", buckling_min), "analysis.buckling": ("--buckling", buckling),
             "analysis.snap": ("--snap", snap), "analysis.supports": ("--supports", supports),
             "analysis.subdivide": ("--subdivide", subdivide), "analysis.prune": ("--prune", prune),
@@ -146,6 +151,8 @@ def register(app: typer.Typer) -> None:
             from gscad.cli.surface import load_surface
 
             surface = load_surface(design_surface)
+        elif config is not None:  # the design file's surface, as its shape stage builds it (fairing included)
+            surface = stages.shape(cfg).target
         result = stages.analyse(cfg, trimmed, built, design_surface=surface)
         model, erected, material_ = result.model, result.erected, cfg.material.material
         files = write_analysis(result, out, gwa=gwa)

@@ -54,20 +54,22 @@ def trimmed_span(trimmed: "TrimmedGrid") -> float:
     return float(np.sqrt((d ** 2).sum(-1)).max())
 
 
-def _checks(cfg: DesignConfig, model: "StructuralModel", erected: Any, loads: Any, deflection_limit: float,
+def _checks(cfg: DesignConfig, model: "StructuralModel", erected: Any, loads: Any, span: float,
             design_surface: Optional["Surface"] = None) -> Any:
     """The one call of gscad.analysis.check of the chain (Design, ``gscad run`` and ``gscad analyse``):
-    every limit comes from ``[analysis]``, the deflection limit from the span of the supports.
+    every limit comes from ``[analysis]``, the deflection and deviation limits from ``span`` (the
+    supports' span, :func:`trimmed_span`).
 
-    ``design_surface``: the surface built (ShapeResult.target), for the deviation check of the erected
-    shape (None when the analysis is run on a grid file alone); the checks of gscad.analysis that
-    take it (and its limit) are passed here.
+    ``design_surface``: the surface built (ShapeResult.target): the deviation of the erected shape is
+    measured from it (None, when the analysis has no design surface: from the model's reference
+    geometry, the compass net).
     """
     from gscad.analysis import check
 
     a = cfg.analysis
-    return check(model, erected, loads, deflection_limit=deflection_limit, min_buckling_factor=a.buckling_min,
-                 buckling=a.buckling)
+    return check(model, erected, loads, deflection_limit=span / a.deflection_limit, min_buckling_factor=a.buckling_min,
+                 buckling=a.buckling, design_surface=design_surface, deviation_limit=span / a.deviation_limit,
+                 span=span)
 
 
 def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult, *,
@@ -81,7 +83,8 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
     ``analysis.snap`` x pitch anchored at their last node, and (``analysis.prune``) dangling parts and
     corner knees of two bars dropped. The two bracing layers of "both" are not modelled apart: every
     member is a chain of the grid nodes it joins, pinned there with the bars.
-    The deflection limit is ``trimmed_span(trimmed) / analysis.deflection_limit``.
+    The deflection limit is ``trimmed_span(trimmed) / analysis.deflection_limit``, the deviation limit
+    (of the erected nodes from ``design_surface``, the surface built) ``... / analysis.deviation_limit``.
     """
     from gscad.analysis import StructuralModel, eurocode_loads, relax
 
@@ -113,7 +116,7 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
     limit = span / a.deflection_limit
     result = AnalysisResult(model, erected, loads, None, [], unbraced, missing, outline, span, limit)
     if erected.converged:
-        result.checks = _checks(cfg, model, erected, loads, limit, design_surface)
+        result.checks = _checks(cfg, model, erected, loads, span, design_surface)
         if nonlinear:
             result.nonlinear = nonlinear_path(result, a.nonlinear_factors)
     return result
