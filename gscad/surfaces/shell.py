@@ -237,8 +237,8 @@ def _check_sheet(faces: list) -> list:
     for k in range(len(faces)):
         pieces.setdefault(root(k), []).append(k)
     if len(pieces) > 1:
-        listed = " | ".join(("faces " if len(p) > 1 else "face ") + ", ".join(map(str, p))
-                            for p in pieces.values())
+        listed = " | ".join(_numbers(p) for p in list(pieces.values())[:6])
+        listed += " | ..." if len(pieces) > 6 else ""
         raise InputError(f"the {len(faces)} faces form {len(pieces)} separate pieces ({listed}): give the "
                          "faces of one roof")
     free = [_occ.as_edge(e.Oriented(use[0][1])) for e, use in uses if len(use) == 1]
@@ -246,6 +246,18 @@ def _check_sheet(faces: list) -> list:
         raise InputError(f"the {len(faces)} faces form a closed shell (a solid's skin, with no edge to stand "
                          "on): a gridshell is an open sheet; give the faces of the roof only")
     return free
+
+
+def _numbers(faces: list[int]) -> str:
+    """'face 3' or 'faces 0-5, 8, 9' (runs of three or more consecutive numbers as ranges)."""
+    runs: list[list[int]] = []
+    for k in faces:
+        if runs and k == runs[-1][-1] + 1:
+            runs[-1].append(k)
+        else:
+            runs.append([k])
+    text = ", ".join(f"{r[0]}-{r[-1]}" if len(r) > 2 else ", ".join(map(str, r)) for r in runs)
+    return ("faces " if len(faces) > 1 else "face ") + text
 
 
 def _chains(edges: list, gap: float) -> list[list]:

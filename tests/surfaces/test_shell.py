@@ -160,6 +160,8 @@ def test_two_separate_faces_are_refused():
     faces = _split(srf, 3)
     with pytest.raises(InputError, match=r"2 faces form 2 separate pieces \(face 0 \| face 1\)"):
         from_shell([faces[0], faces[8]])
+    with pytest.raises(InputError, match=r"5 faces form 2 separate pieces \(faces 0-2 \| faces 3, 4\)"):
+        from_shell([faces[0], faces[1], faces[2], faces[6], faces[7]])  # the first column, two of the last
 
 
 def test_a_closed_box_is_refused():
