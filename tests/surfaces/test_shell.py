@@ -112,6 +112,17 @@ def test_faces_in_millimetres_and_a_shell_give_the_same_surface_in_metres(roof_f
     assert again.fit.max_deviation <= TOL
 
 
+def test_faces_meeting_at_a_t_junction_sew_into_one_sheet():
+    srf = _roof()
+    occ = srf.occ
+    faces = [BRepBuilderAPI_MakeFace(occ, *box, 1e-7).Face()  # one left half against two right quarters
+             for box in ((0.0, 0.5, 0.0, 1.0), (0.5, 1.0, 0.0, 0.4), (0.5, 1.0, 0.4, 1.0))]
+    fit = from_shell(faces, tolerance=TOL)
+    assert fit.fit.max_deviation <= TOL
+    assert [len(loop) for loop in fit.boundary.loops] == [7]  # 3 sides of the left face, 2 + 2 of the others
+    assert abs(cut(extend(fit, 1.0), fit.boundary).area - srf.area()) <= 2 * (20.0 + 14.0) * 1.1 * TOL
+
+
 def test_a_ring_of_faces_gives_the_hole_as_a_second_loop():
     srf = _roof()
     faces = _split(srf, 3, skip=(1, 1))  # 8 faces around the middle ninth
