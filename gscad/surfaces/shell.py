@@ -106,7 +106,7 @@ def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None,
     origin, axes = _mean_plane(xyz, normals)
     loops = [_plan_loop(chain, origin, axes) for chain in _chains(free, 10 * min(tolerance, 1e-3 * size))]
     loops.sort(key=lambda loop: -abs(_area(_loop_uv(loop))))
-    _check_height_field(normals @ axes[2], patches, loops, origin, axes)
+    _check_height_field(normals @ axes[2], loops, len(sewn))
     plan = (xyz - origin) @ axes[:2].T
     srf, spans = _fit(plan, (xyz - origin) @ axes[2], origin, axes, tolerance, int(degree), int(max_spans))
     d = np.linalg.norm(srf.closest_point(xyz)[1] - xyz, axis=1)
@@ -389,32 +389,22 @@ def _mean_plane(xyz: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.nd
     return origin, np.array([e1, np.cross(n, e1), n])
 
 
-def _check_height_field(cosines: np.ndarray, patches: list[Surface], loops: list[list[BoundaryCurve]],
-                        origin: np.ndarray, axes: np.ndarray) -> None:
+def _check_height_field(cosines: np.ndarray, loops: list[list[BoundaryCurve]], faces: int) -> None:
     """InputError unless the sheet is a height field over the plane: no normal steeper than _STEEPEST to
-    its normal (cosines (m,)), an outline that does not cross itself, faces that do not overlap in plan."""
+    its normal (cosines (m,)), an outline (loops in plane coordinates) that does not cross itself (a sheet
+    winding over itself). An overlap that passes both (rare: a fold turns the normal over) fails the fit's
+    tolerance instead."""
     import shapely
 
     steepest = float(np.degrees(np.arccos(np.clip(cosines.min(), -1.0, 1.0))))
     if steepest > _STEEPEST:
-        raise InputError(f"{_sheet(len(patches))} is not a height field over its mean plane: its normal "
+        raise InputError(f"{_sheet(faces)} is not a height field over its mean plane: its normal "
                          f"turns up to {steepest:.0f} degrees from the plane's (at most {_STEEPEST:.0f}): "
                          f"{_ADVICE}")
     outline = shapely.Polygon(_loop_uv(loops[0]), [_loop_uv(loop) for loop in loops[1:]])
     if not outline.is_valid:
-        raise InputError(f"the outline of {_sheet(len(patches))} crosses itself seen across its mean plane: "
+        raise InputError(f"the outline of {_sheet(faces)} crosses itself seen across its mean plane: "
                          f"the sheet folds over and is no height field: {_ADVICE}")
-    plan = 0.0
-    for patch in patches:
-        b = patch.boundary
-        for k in range(len(b.loops)):
-            uv = b.loop_points(k)
-            xy = (patch.evaluate(uv[:, 0], uv[:, 1]) - origin) @ axes[:2].T
-            plan += abs(_area(xy)) * (1.0 if k == 0 else -1.0)
-    if plan > 1.01 * outline.area:
-        raise InputError(f"{_sheet(len(patches))} overlaps itself seen across its mean plane (its faces' "
-                         f"plan areas add up to {plan / outline.area:.2f} x the outline's): the sheet folds "
-                         f"over and is no height field: {_ADVICE}")
 
 
 def _fit(plan: np.ndarray, h: np.ndarray, origin: np.ndarray, axes: np.ndarray, tolerance: float, k: int,
