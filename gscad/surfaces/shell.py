@@ -99,25 +99,26 @@ def from_shell(faces: Any, *, tolerance: float = 1e-3, unit: Unit | None = None,
         raise InputError(f"degree {degree} must be 1 to 9 and max_spans {max_spans} at least 1")
     unit, topo = _input_faces(faces, unit)
     size = _size(topo)
-    sewn, drawn = _sew(topo, min(tolerance, 1e-3 * size))
+    sew = min(tolerance, 1e-3 * size)  # m: edges closer than this are joined
+    sewn, drawn = _sew(topo, sew)
     free = _check_sheet(sewn)
     patches = [_patch(k, f) for k, f in enumerate(drawn)]
     xyz, normals = _samples(sewn, patches, size / _SAMPLES)
     origin, axes = _mean_plane(xyz, normals)
-    loops = [_plan_loop(chain, origin, axes) for chain in _chains(free, 10 * min(tolerance, 1e-3 * size))]
+    loops = [_plan_loop(chain, origin, axes) for chain in _chains(free, 10 * sew)]
     loops.sort(key=lambda loop: -abs(_area(_loop_uv(loop))))
     _check_height_field(normals @ axes[2], loops, len(sewn))
     plan = (xyz - origin) @ axes[:2].T
     srf, spans = _fit(plan, (xyz - origin) @ axes[2], origin, axes, tolerance, int(degree), int(max_spans))
     d = np.linalg.norm(srf.closest_point(xyz)[1] - xyz, axis=1)
-    srf.boundary = FaceBoundary(srf, loops)
-    srf.fit = ShellFit(float(d.max()), float(np.sqrt(np.mean(d * d))), float(tolerance), len(sewn), len(xyz),
-                       spans, origin, axes)
     if d.max() > tolerance:
         at = ", ".join(f"{x:.3f}" for x in xyz[np.argmax(d)])
         raise GeometryError(f"{_sheet(len(sewn))} lies up to {d.max():.3g} m from the best fit (at ({at}) m) "
                             f"with {spans[0]} x {spans[1]} spans (tolerance {tolerance:g} m): "
                             f"{_crease(sewn, patches)}pass a larger tolerance or max_spans, or {_ADVICE}")
+    srf.boundary = FaceBoundary(srf, loops)
+    srf.fit = ShellFit(float(d.max()), float(np.sqrt(np.mean(d * d))), float(tolerance), len(sewn), len(xyz),
+                       spans, origin, axes)
     if warn_size:
         check_size(srf.size, unit, "the faces")
     return srf
