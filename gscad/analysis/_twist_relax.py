@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from gscad.analysis._twist import TwistState, TwistSystem, torsion_modulus
 from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import (
-    ErectedShape, _floor, _node_masses, _outcome, _progress, _push, _solve_symmetric, _stability_message,
+    PUSH_RTOL, ErectedShape, _floor, _node_masses, _outcome, _progress, _push, _solve_symmetric, _stability_message,
 )
 from gscad.analysis.stability import Stability, tangent_stability
 from gscad.errors import ConvergenceError, InputError
@@ -76,13 +76,7 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
     nit = 0
     if newton:
         tol = max(rtol / step_rtol * tol, atol)
-        st_dr = st.copy()
-        st, nit, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
-        if res > tol:  # far from equilibrium (e.g. large rotations under couples): Newton homotopy
-            st2, nit2, res2 = _newton_continuation(sysm, st_dr, fext, medge, fixed, tol)
-            nit += nit2
-            if res2 < res:
-                st, res = st2, res2
+        st, nit, res = _polish(sysm, st, fext, medge, fixed, tol, res)
         if res > tol:
             st, it, rs, res, tol2, ok = _dr_twist(sysm, st, fext, medge, fixed, rtol, atol,
                                                   max_iterations - total_it, mass_safety, cb, total_it)
@@ -92,18 +86,15 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
             nit += nit2
     converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
     stab = None
-    if stability and np.any(fixed[used] & sysm.fixed[used]):
+    if stability and medge is None and np.any(fixed[used] & sysm.fixed[used]):
         free = np.r_[~fixed.ravel(), ~_spin_free(sysm)]
-        mass = np.r_[np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3),
-                     _twist_inertia(model, sysm)][free]
+        mx = np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3)
+        mass = np.r_[mx, _twist_inertia(model, sysm)][free]
         tries = 0
         while True:
             sysm.refresh(st)
             K = sysm.hessian(st)
-            if medge is not None:  # dead couples: the symmetric part of their load stiffness
-                Km = _moment_stiffness(sysm, st, medge)
-                K = K - 0.5 * (Km + Km.T)
-            stab = tangent_stability(K.tocsr()[free][:, free], mass, floor=_floor(res, sysm.l0, mass[:3 * n]))
+            stab = tangent_stability(K[free][:, free], mass, floor=_floor(res, sysm.l0, mx[~fixed.ravel()]))
             if not converged or stab.stable or stab.min_eigenvalue > -stab.tolerance or tries >= pushes:
                 break
             tries += 1  # an unstable equilibrium: push along the unstable mode and relax again
@@ -113,20 +104,35 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
             st.x = st.x + amp * step[:3 * n].reshape(-1, 3)
             st.theta = st.theta + amp * step[3 * n:]
             sysm.refresh(st)
-            st, it, rs, res, tol, ok = _dr_twist(sysm, st, fext, medge, fixed, rtol, atol,
+            push_rtol = max(rtol, PUSH_RTOL) if newton else rtol
+            st, it, rs, res, tol, ok = _dr_twist(sysm, st, fext, medge, fixed, push_rtol, atol,
                                                  max(max_iterations - total_it, 1), mass_safety, cb, total_it)
             total_it += it
             resets += rs
-            if newton:  # only a polish: from the DR hand-over, Newton could go back to the unstable state
+            if newton:
+                tol = max(rtol / push_rtol * tol, atol)
                 st, nit2, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
                 nit += nit2
             converged, message = _outcome(res, tol, total_it, "", raise_on_failure)
         step = np.zeros(3 * n + sysm.e)
         step[free] = stab.mode
-        message = _stability_message(stab, step[:3 * n].reshape(-1, 3), st.x, converged, message, tries,
-                                     raise_on_failure)
+        stab, message = _stability_message(stab, step[:3 * n].reshape(-1, 3), st.x, converged, message, tries,
+                                           raise_on_failure)
     return _result_twist(model, sysm, st, fext, medge, fixed, converged, message, total_it, res, tol, resets,
                          nit, term, stab)
+
+
+def _polish(sysm, st, fext, medge, fixed, tol, res):
+    """Newton from a DR state; if it fails (e.g. large rotations under couples), the Newton homotopy from
+    that state. Returns (state, Newton iterations, residual)."""
+    st_dr = st.copy()
+    st, nit, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
+    if res > tol:
+        st2, nit2, res2 = _newton_continuation(sysm, st_dr, fext, medge, fixed, tol)
+        nit += nit2
+        if res2 < res:
+            st, res = st2, res2
+    return st, nit, res
 
 
 def _twist_inertia(model: StructuralModel, sysm: TwistSystem) -> np.ndarray:

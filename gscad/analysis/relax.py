@@ -92,7 +92,8 @@ class ErectedShape:
         directors: (e, 3) float — the material director d1 (the section's ``n`` axis) of each element at
             equilibrium, zeros when the run had no torsion.
         stable: True if the tangent stiffness at the equilibrium is positive definite, False if not (an
-            unstable or neutral equilibrium), None if not assessed (no support, or ``stability=False``).
+            unstable or neutral equilibrium), None if not assessed (no support, applied couples, a run
+            that did not converge, or ``stability=False``).
         min_eigenvalue: 1/s² — smallest eigenvalue ω² of the mass-normalised tangent stiffness
             M^-½ K M^-½ (see :mod:`gscad.analysis.stability`); None if not assessed.
         eigenvalue_tolerance: 1/s² — ω² under which the stiffness counts as not positive definite.
@@ -272,7 +273,8 @@ def relax(
             straight arch under end shortening), the shape is pushed along the unstable mode (1 % of the
             model's size) and relaxed again, up to ``pushes`` times; an equilibrium still unstable (or neutral:
             a mechanism) is reported in ``message`` and ``stable=False`` (ConvergenceError with
-            ``raise_on_failure``). Not assessed for a model without support.
+            ``raise_on_failure``). Not assessed for a model without support, nor under applied
+            ``moments`` (dead couples are not conservative: the energy test does not apply).
 
     Returns:
         ErectedShape (with ``torque`` and ``directors`` when torsion is on).
@@ -399,18 +401,26 @@ def relax(
             step = np.zeros(3 * n)
             step[free] = stab.mode
             x = x + _push(x[used]) * step.reshape(-1, 3)
+            push_rtol = max(rtol, PUSH_RTOL) if newton else rtol
             x, it, rs, res, tol, ok = _dynamic_relaxation(
-                sysm, x, fext, fixed, rtol, atol, max(max_iterations - total_it, 1), mass_safety, cb, total_it)
+                sysm, x, fext, fixed, push_rtol, atol, max(max_iterations - total_it, 1), mass_safety, cb, total_it)
             total_it += it
             resets += rs
-            if newton:  # only a polish: from the DR hand-over, Newton could go back to the unstable state
+            if newton:
+                tol = max(rtol / push_rtol * tol, atol)
                 x, nit2, res = _newton(sysm, x, fext, fixed, tol, res)
                 nit += nit2
             converged, message = _outcome(res, tol, total_it, "", raise_on_failure)
         step = np.zeros(3 * n)
         step[free] = stab.mode
-        message = _stability_message(stab, step.reshape(-1, 3), x, converged, message, tries, raise_on_failure)
+        stab, message = _stability_message(stab, step.reshape(-1, 3), x, converged, message, tries,
+                                           raise_on_failure)
     return _result(model, sysm, x, fext, fixed, converged, message, total_it, res, tol, resets, nit, term, stab)
+
+
+#: relative residual to which dynamic relaxation follows a push along an unstable mode before Newton
+#: polishes (from dr_rtol, Newton could go back to the unstable equilibrium next to it)
+PUSH_RTOL = 1e-4
 
 
 def _push(x: np.ndarray) -> float:
@@ -432,10 +442,13 @@ def _node_masses(model: StructuralModel, ep: np.ndarray, eq: np.ndarray, elem: n
 
 
 def _stability_message(stab: Stability, mode: np.ndarray, x: np.ndarray, converged: bool, message: str,
-                       tries: int, raise_on_failure: bool) -> str:
-    """The run's message with the verdict of an equilibrium that is not stable (mode (n, 3) at the nodes x)."""
+                       tries: int, raise_on_failure: bool) -> tuple[Stability | None, str]:
+    """(stability, message) of the run: the verdict of an equilibrium that is not stable (mode (n, 3) at the
+    nodes x) added to the message; no stability for a run that did not converge (out of balance)."""
+    if not converged:
+        return None, message + (f" (after {tries} push(es) off an unstable equilibrium)" if tries else "")
     if stab.stable:
-        return message
+        return stab, message
     node = int(np.argmax(np.linalg.norm(mode, axis=1)))
     where = f"its mode is largest at node {node} ({', '.join(f'{c:.3f}' for c in x[node])}) m"
     if stab.min_eigenvalue < -stab.tolerance:
@@ -448,9 +461,9 @@ def _stability_message(stab: Stability, mode: np.ndarray, x: np.ndarray, converg
                 f"{stab.min_eigenvalue:.3g} 1/s², below {stab.tolerance:.3g}), {where}: hold that part "
                 "(supports, bracing) or prune it (StructuralModel.free_parts, pruned(free=True))")
     text = ("an " if text[0] == "u" else "a ") + text
-    if converged and raise_on_failure:
+    if raise_on_failure:
         raise ConvergenceError(f"relaxation reached {text}")
-    return f"{message}, but to {text}" if converged else f"{message}; {text}"
+    return stab, f"{message}, but to {text}"
 
 
 def _outcome(res: float, tol: float, iterations: int, message: str, raise_on_failure: bool) -> tuple[bool, str]:
