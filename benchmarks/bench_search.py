@@ -2,7 +2,9 @@
 
 1,000 trials (a trial = guides + compass net + coverage + stress) at 1.0 m and 0.5 m pitch, serially
 and with a 2-process pool. Prints ``name: value unit`` lines and ``ratio:`` lines (pool vs serial, the
-baseline measured in the same run). Target: <= 20 s for 1,000 trials at 1.0 m.
+baseline measured in the same run). Target: <= 20 s for 1,000 trials at 1.0 m. The trial chosen is
+printed for each run: serial and pooled runs must choose the same one (the search compares values at
+SIGNIFICANT_DIGITS significant digits, ties broken by trial number).
 
     python benchmarks/bench_search.py [--trials 1000] [--pitches 1.0,0.5] [--workers 2]
 """
@@ -36,6 +38,13 @@ def main() -> None:
     domain, target, cutting = demo.domain_surface(), demo.target_surface(), demo.cutting()
     print(f"demo_setup: {time.perf_counter() - t:.2f} s")
     print(f"machine_cores: {os.cpu_count()}")
+    from gscad.compass._search_trials import SIGNIFICANT_DIGITS, quantise
+
+    print(f"search_resolution: {SIGNIFICANT_DIGITS} significant digits")
+    t = time.perf_counter()
+    for k in range(100_000):
+        quantise(0.123456789 + k)
+    print(f"quantise_cost: {(time.perf_counter() - t) * 10:.2f} µs per value (a trial quantises 3-4)")
     print(f"load_average_1min: {os.getloadavg()[0]:.2f} processes (other users share the cores)")
     space = SearchSpace(crossing=(math.radians(70), math.radians(110)), kinds=("geodesic", "planar"))
     for pitch in (float(p) for p in args.pitches.split(",")):
@@ -56,6 +65,7 @@ def main() -> None:
             print(f"{tag}_best_coverage: {100 * float(res.table['coverage'].max()):.3f} %")
             if res.best is not None:
                 print(f"{tag}_best_utilisation: {res.best['max_utilisation']:.3f}")
+                print(f"{tag}_chosen_trial: {res.x['trial']}")
         ratio = times[1] / times[args.workers]
         print(f"ratio: {ratio:.2f} (pitch {pitch:g} m, serial wall / {args.workers}-worker wall)")
 
