@@ -215,7 +215,7 @@ class FaceBoundary:
                 except Exception as exc:
                     raise GeometryError("an edge of the face has no curve on its surface (pcurve): "
                                         "re-export the face from the CAD program") from exc
-                rev = (edge.Orientation() == TopAbs_REVERSED) != (f.Orientation() == TopAbs_REVERSED)
+                rev = edge.Orientation() == TopAbs_REVERSED  # loop order; the constructor orients the loops
                 curve = BoundaryCurve.from_geom2d(pc, *((last, first) if rev else (first, last)))
                 loop.append(curve)
                 if not BRep_Tool.Degenerated_s(edge):  # the trim on the surface vs the edge's own 3D curve

@@ -91,6 +91,8 @@ class Surface:
         #: the trim of the CAD face this surface was read from (a FaceBoundary in this surface's (u, v)),
         #: None for a surface made otherwise; surfaces derived from this one (extend, fair) do not carry it
         self.boundary = None
+        #: how from_shell refitted several faces into this surface (a ShellFit: deviation, tolerance), else None
+        self.fit = None
 
     # ------------------------------------------------------------------ construction
     @classmethod

@@ -210,3 +210,14 @@ def test_trim_by_the_boundary_itself_equals_trim_by_its_cut(case):
     direct, via_cut = grid.trim(b), grid.trim(cut(domain, b))
     np.testing.assert_array_equal(direct.valid, via_cut.valid)
     np.testing.assert_allclose(np.sort(direct.supports, axis=0), np.sort(via_cut.supports, axis=0), rtol=0, atol=1e-9)
+
+
+def test_a_reversed_face_gives_the_same_trim():
+    srf = _dome()
+    face = srf.to_topods()  # four edges: a reversed face must keep them in loop order
+    b = FaceBoundary.from_face(face, srf)
+    flipped = FaceBoundary.from_face(TopoDS.Face(face.Reversed()), srf)
+    uu, vv = srf.sample_grid(21, 21)
+    p = srf.evaluate(uu, vv)
+    np.testing.assert_allclose(flipped.signed_distance(p), b.signed_distance(p), rtol=0, atol=1e-12)
+    assert flipped._polygon.is_valid and flipped._polygon.area == pytest.approx(b._polygon.area, rel=1e-12)
