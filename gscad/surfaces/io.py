@@ -308,7 +308,8 @@ def _choose(faces: list[FaceInfo], face: int | str | None, p: Path) -> FaceInfo:
         if len(faces) == 1:
             return faces[0]
         raise InputError(f"'{p.name}' holds {len(faces)} faces ({_listing(faces)}): "
-                         "pass face=<index> or face='<name>' (--face on the command line) to choose one")
+                         "pass face=<index> or face='<name>' (--face on the command line) to choose one, "
+                         "or face='all' to refit the faces as one sheet")
     if isinstance(face, (bool, np.bool_)) or not isinstance(face, (int, np.integer, str)):
         raise InputError(f"face must be an index (int) or a name (str), not {face!r}")
     if isinstance(face, str):
@@ -336,14 +337,18 @@ def read_surface(path: str | Path, face: int | str | None = None,
         path: the file. Lengths are converted to metres from the unit the file declares.
         face: which face when the file holds several: its index in file order (int) or its name
             (str: STEP product name, IGES entity name, Rhino object name; see :func:`list_faces`).
-            With several faces and ``face=None`` an InputError lists them.
+            With several faces and ``face=None`` an InputError lists them. ``face="all"``: every face
+            of the file refitted as one NURBS sheet (:func:`gscad.surfaces.shell.from_shell`, 1 mm
+            tolerance; its deviation on ``Surface.fit``, the union of the trims as ``boundary``), or
+            an InputError saying why the faces are not one sheet.
         units: the unit of the numbers in the file ('mm', 'cm', 'm', 'in', 'ft'), replacing the
             declared one; None: the file's unit (metres for BREP).
 
     Returns:
-        The face's surface in metres, restricted to the face's (u, v) box (the trim itself is on
-        ``list_faces(path)[k].topods()``). Analytic surfaces (planes, cylinders, spheres, …) are
-        converted exactly to rational B-splines (a sphere stays a sphere).
+        The face's surface in metres, restricted to the face's (u, v) box, with the face's trim as
+        ``boundary`` (a :class:`~gscad.surfaces.FaceBoundary`: the default cutting outline).
+        Analytic surfaces (planes, cylinders, spheres, …) are converted exactly to rational
+        B-splines (a sphere stays a sphere), their trim curves with them.
 
     Raises:
         InputError: missing, empty or unreadable file, unknown extension, no face, bad ``face`` or
@@ -354,11 +359,23 @@ def read_surface(path: str | Path, face: int | str | None = None,
         UserWarning: the surface is smaller than 1 m or larger than 1 km across (a unit mix-up?).
     """
     p = Path(path)
-    chosen = _choose(list_faces(path, units), face, p)
-    try:
-        srf = chosen.surface()
-    except InputError as exc:
-        raise InputError(f"'{p.name}': {exc}") from exc
+    faces = list_faces(path, units)
+    if isinstance(face, str) and face.strip().lower() == "all":
+        from gscad.surfaces.shell import from_shell
+
+        if not faces:
+            raise InputError(f"'{p.name}' holds no face: export the design surface itself")
+        try:
+            srf = from_shell([f.topods() for f in faces], unit="m", warn_size=False)
+        except GscadError as exc:
+            raise type(exc)(f"'{p.name}' (all {len(faces)} faces as one sheet): {exc}") from exc
+        chosen = faces[0]
+    else:
+        chosen = _choose(faces, face, p)
+        try:
+            srf = chosen.surface()
+        except InputError as exc:
+            raise InputError(f"'{p.name}': {exc}") from exc
     check_size(srf.size, chosen.scale if math.isfinite(chosen.scale) else 1.0,
                f"the surface read from '{p.name}'",
                hint="pass units='{other}' (--units {other}) if it was drawn in {drawn}")

@@ -264,3 +264,31 @@ def test_the_corpus_polysurface_is_refused_as_a_closed_solid():
     assert len(faces) == 6
     with pytest.raises(InputError, match="the 6 faces form a closed shell"):
         from_shell([f.topods() for f in faces], unit="m")
+
+
+def test_read_face_all_refits_the_file_as_one_sheet(tmp_path):
+    """``Surface.read(path, face="all")`` (``--face all``): a BREP of four quarter faces of one patch is
+    refitted within the 1 mm tolerance; a single face is still asked for by index without it."""
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.BRepTools import BRepTools
+    from OCP.TopoDS import TopoDS_Compound
+
+    x = np.linspace(-10.0, 10.0, 7)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    patch = gscad.Surface.from_points(np.stack([X, Y, 6.0 - 0.04 * (X ** 2 + 1.3 * Y ** 2)], -1))
+    occ, builder, comp = patch.occ, BRep_Builder(), TopoDS_Compound()
+    builder.MakeCompound(comp)
+    for u0, u1 in ((0.0, 0.5), (0.5, 1.0)):
+        for v0, v1 in ((0.0, 0.5), (0.5, 1.0)):
+            builder.Add(comp, BRepBuilderAPI_MakeFace(occ, u0, u1, v0, v1, 1e-7).Face())
+    path = tmp_path / "quarters.brep"
+    BRepTools.Write_s(comp, str(path))
+    with pytest.raises(gscad.InputError, match="face='all'"):
+        gscad.Surface.read(path)
+    srf = gscad.Surface.read(path, face="all")
+    assert srf.fit.faces == 4 and srf.fit.max_deviation <= 1e-3
+    uu, vv = patch.sample_grid(25, 25)
+    _, foot = srf.closest_point(patch.evaluate(uu, vv))
+    assert np.linalg.norm(foot - patch.evaluate(uu, vv), axis=-1).max() <= 1e-3
+    assert srf.boundary is not None and len(srf.boundary.loops) == 1
