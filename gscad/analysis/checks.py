@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import ErectedShape, relax
 from gscad.analysis.stability import frequency
 from gscad.errors import InputError
+
+if TYPE_CHECKING:
+    from gscad.surfaces import Surface
 
 __all__ = ["CheckItem", "CombinationResult", "Checks", "check", "combined_stress", "design_deviation",
            "stiffness_ratio", "nonlinear_response", "support_span"]
@@ -255,7 +259,7 @@ def check(
     braced: bool = True,
     ratio_combination: str | None = None,
     nonlinear: bool = False,
-    design_surface=None,
+    design_surface: "Surface | None" = None,
     deviation_limit: float | None = None,
     span: float | None = None,
 ) -> Checks:
@@ -360,7 +364,8 @@ def support_span(model: StructuralModel) -> float:
     return float(np.sqrt((d ** 2).sum(-1)).max())
 
 
-def design_deviation(model: StructuralModel, erected: ErectedShape, design_surface=None) -> np.ndarray:
+def design_deviation(model: StructuralModel, erected: ErectedShape,
+                     design_surface: "Surface | None" = None) -> np.ndarray:
     """(n,) float, m — distance of each erected node to the design surface (its closest point, within the
     surface's bounds), or to the model's reference geometry when ``design_surface`` is None."""
     x = erected.nodes

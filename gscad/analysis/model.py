@@ -19,6 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
+from gscad.analysis._free import FreePart
 from gscad.analysis._util import merge_points, nearest_nodes, write_json_atomic
 from gscad.errors import InputError
 from gscad.materials import Material, Section, section_from_dict
@@ -60,34 +61,6 @@ def _array(name: str, value, shape_tail: tuple[int, ...], dtype=float) -> np.nda
     if dtype is float and not np.all(np.isfinite(arr)):
         raise InputError(f"{name} contains NaN or infinite values: remove them")
     return arr
-
-
-@dataclass
-class FreePart:
-    """A connected part of the model that its supports do not hold (found by StructuralModel.free_parts).
-
-    Attributes:
-        nodes: (k,) int — its nodes.
-        members: (j,) int — its members.
-        centroid: (3,) float, m — the mean of its nodes.
-        supports: (s,) int — indices (into model.supports) of the supports on it (empty: it hangs free).
-        names: the names of its members.
-    """
-
-    nodes: np.ndarray
-    members: np.ndarray
-    centroid: np.ndarray
-    supports: np.ndarray
-    names: list[str]
-
-    def describe(self) -> str:
-        """"3 member(s) (bar_i012_003, ...) near (x, y, z) m hang free: ..." (one sentence, no advice)."""
-        shown = ", ".join(self.names[:4]) + (", ..." if len(self.names) > 4 else "")
-        where = ", ".join(f"{c:.2f}" for c in self.centroid)
-        why = ("hang free: they are not connected to a support" if not len(self.supports) else
-               f"can move as a rigid body: their {len(self.supports)} support(s) leave them a mechanism "
-               "(a single pin, or pins on one line)")
-        return f"{len(self.members)} member(s) ({shown}) near ({where}) m {why}"
 
 
 @dataclass
@@ -257,55 +230,16 @@ class StructuralModel:
         return self.names[k] if self.names is not None else f"member {k}"
 
     def free_parts(self, include_bracing: bool = False) -> list[FreePart]:
-        """The connected parts (members linked through shared nodes) that the supports do not hold: no
-        support on them, or supports that leave them a rigid-body motion that moves their nodes (a
-        single pin: they swing; pins on one line: they turn about it), from the supports' restraint
-        codes. ``include_bracing``: link the parts through the bracing too (False: the erection, where
-        the bracing is not fitted yet). A model without any support is not checked (empty list).
+        """The parts that the supports do not hold, before any erection: connected parts (members linked
+        through shared nodes) with no support or with supports that leave them a rigid-body motion that
+        moves their nodes (one pin: they swing; pins on one line: they turn about it), and parts hanging
+        from the rest at a single ball-joint node (:mod:`gscad.analysis._free`), from the model geometry
+        and the supports' restraint codes. ``include_bracing``: link the parts through the bracing too
+        (False: the erection, where the bracing is not fitted yet). A model without any support: [].
         """
-        from scipy.linalg import null_space
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
+        from gscad.analysis._free import free_parts
 
-        if not len(self.supports):
-            return []
-        n = self.n_nodes
-        act = np.array([include_bracing or self.kinds[k] != "brace" for k in self.element_member])
-        e = self.elements[act]
-        _, lab = connected_components(coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)),
-                                      directed=False)
-        used = np.zeros(n, dtype=bool)
-        used[e.ravel()] = True
-        restr = self.restraints()
-        eye = np.eye(3)
-        out = []
-        for c in np.unique(lab[used]):
-            nodes = np.flatnonzero((lab == c) & used)
-            sups = np.array([s for s, nd in enumerate(self.supports) if lab[nd] == c and used[nd]], dtype=np.int64)
-            centre = self.nodes[nodes].mean(axis=0)
-            size = max(float(np.linalg.norm(self.nodes[nodes] - centre, axis=1).max()), 1e-12)
-            # rigid motions (a, w) of the part, positions scaled by its size: node p moves a + w × r
-            rows = []
-            for s in sups:
-                r = (self.nodes[self.supports[s]] - centre) / size
-                code = restr[self.supports[s]]
-                rows += [np.r_[eye[d], np.cross(r, eye[d])] for d in range(3) if code[d]]
-                rows += [np.r_[np.zeros(3), eye[d]] for d in range(3) if code[3 + d]]
-            free = null_space(np.array(rows)) if rows else np.eye(6)
-            if free.shape[1]:
-                r = (self.nodes[nodes] - centre) / size
-                cross = np.zeros((len(nodes), 3, 3))  # w × r = -[r]× w
-                cross[:, 0, 1], cross[:, 0, 2], cross[:, 1, 2] = r[:, 2], -r[:, 1], r[:, 0]
-                cross[:, 1, 0], cross[:, 2, 0], cross[:, 2, 1] = -r[:, 2], r[:, 1], -r[:, 0]
-                motion = np.concatenate([np.broadcast_to(eye, cross.shape), cross], axis=2).reshape(-1, 6) @ free
-                if np.linalg.norm(motion, 2) <= 1e-8:
-                    continue  # e.g. a straight bar turning about the line through its two pins
-            else:
-                continue
-            members = np.unique(self.element_member[act][np.isin(e[:, 0], nodes)])
-            out.append(FreePart(nodes=nodes, members=members, centroid=centre, supports=sups,
-                                names=[self.member_name(int(k)) for k in members]))
-        return out
+        return free_parts(self, include_bracing)
 
     def require_held(self, include_bracing: bool = False) -> None:
         """Raise InputError naming the parts the supports do not hold (see free_parts)."""

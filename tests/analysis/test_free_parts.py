@@ -80,7 +80,13 @@ def test_the_mechanism_message_says_where():
     border = np.vstack([P[0], P[-1], P[1:-1, 0], P[1:-1, -1]])
     m = StructuralModel.from_members(lines + braces, TUBE, MAT, supports=border,
                                      kinds=["bar"] * 9 + ["brace"] * 9)
-    assert m.free_parts(include_bracing=True) == []  # held as a whole: the mechanism is local
+    # found before any analysis: the stub hangs from the rest at one ball joint (a cut vertex of the
+    # member-node graph), the crossing P[1, 1]
+    (part,) = m.free_parts(include_bracing=True)
+    pin = int(np.argmin(np.linalg.norm(m.nodes - P[1, 1], axis=1)))
+    assert part.pin == pin and part.members.tolist() == [8] and np.allclose(part.centroid, tip)
+    assert "single pinned node" in part.describe() and "(1.00, 1.00, 0.95) m" in part.describe()
+    # the frame (which does not look for free parts) says where its mechanism is
     F = np.zeros((m.n_nodes, 3))
     F[:, 2] = -100.0
     with pytest.raises(InputError, match="mechanism") as exc:

@@ -107,3 +107,23 @@ def test_rotation_of_a_clamped_elastica_about_its_chord_is_neutral():
     r = relax(_column(2.0, crown=False), torsion=False)
     assert r.converged and r.stable is False and "neutral equilibrium" in r.message
     assert abs(r.min_eigenvalue) <= r.eigenvalue_tolerance
+
+
+def test_twisting_rods_of_an_isotropic_pinned_net_have_the_3dof_spectrum_bottom():
+    # isotropic bars with ball-joint crossings: minimised over the twist angles (each member's free spin
+    # held), the 4-DOF energy is the 3-DOF one (the twists cancel the reference twist), so the Schur
+    # complement of the twist block of the 4-DOF Hessian is the 3-DOF Hessian; the smallest eigenvalue
+    # of the whole is at most that of the Schur complement (Rayleigh quotient of (u, -C⁻¹Bᵀu)) and only
+    # just below it, the twist modes being far stiffer
+    s = np.arange(4) - 1.5
+    X, Y = np.meshgrid(s, s, indexing="ij")
+    P = np.stack([X, Y, 0 * X], axis=-1)
+    lines = [P[i] for i in range(4)] + [P[:, j] for j in range(4)]
+    border = np.vstack([P[0], P[-1], P[1:-1, 0], P[1:-1, -1]])
+    net = StructuralModel.from_members(lines, TUBE, MAT, supports=border, support_targets=border * [0.9, 0.9, 0.0])
+    bump = np.c_[net.nodes[:, :2], 0.3 * np.cos(net.nodes[:, 0] * np.pi / 3.4) * np.cos(net.nodes[:, 1] * np.pi / 3.4)]
+    a = relax(net, torsion=False, start=bump, self_weight=True, rtol=1e-10, atol=1e-10)
+    b = relax(net, torsion=True, start=bump, self_weight=True, rtol=1e-10, atol=1e-10)
+    assert a.stable and b.stable and b.torsion
+    assert a.min_eigenvalue == pytest.approx(_dense_min_eigenvalue(net, a.nodes), rel=1e-8)
+    assert a.min_eigenvalue * (1 - 1e-4) < b.min_eigenvalue <= a.min_eigenvalue * (1 + 1e-9)
