@@ -24,7 +24,8 @@ import scipy.sparse as sp
 from gscad.analysis._twist import TwistState, TwistSystem, torsion_modulus
 from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import (
-    PUSH_RTOL, ErectedShape, _floor, _node_masses, _outcome, _progress, _push, _solve_symmetric, _stability_message,
+    PUSH_RTOL, ErectedShape, _floor, _node_masses, _outcome, _progress, _push, _solve_symmetric,
+    _stability_message,
 )
 from gscad.analysis.stability import Stability, tangent_stability
 from gscad.errors import ConvergenceError, InputError
@@ -137,7 +138,8 @@ def _polish(sysm, st, fext, medge, fixed, tol, res):
 
 def _twist_inertia(model: StructuralModel, sysm: TwistSystem) -> np.ndarray:
     """(e,) rotary inertia of each edge about its axis, ρ (I_n + I_g) l0, kg·m²."""
-    ip = np.array([model.member_section(k).I_n + model.member_section(k).I_g for k in range(len(model.members))])
+    secs = [model.member_section(k) for k in range(len(model.members))]
+    ip = np.array([s.I_n + s.I_g for s in secs])
     return model.material.density * ip[model.element_member[sysm.elem]] * sysm.l0
 
 

@@ -161,6 +161,11 @@ class Checks:
         return all(item.passed for item in self.items)
 
     @property
+    def worst(self) -> CheckItem:
+        """The item with the largest utilisation (the margin of the design is 1 - its utilisation)."""
+        return max(self.items, key=lambda i: i.utilisation)
+
+    @property
     def items(self) -> list[CheckItem]:
         """The checks of the verdict, in this order: erection stress, stress (ULS), deflection (SLS),
         buckling (ULS, when computed), deviation (when checked), stability (when assessed)."""
@@ -171,7 +176,8 @@ class Checks:
         if uls:
             g = max(uls, key=lambda c: c.max_stress)
             out.append(CheckItem.upper("stress", g.max_stress, self.load_allowable, "Pa",
-                                       f"{g.name}, element {g.worst_element}, erection + load, short-term allowable"))
+                                       f"{g.name}, element {g.worst_element}, erection + load, "
+                                       "short-term allowable"))
         if sls:
             g = max(sls, key=lambda c: c.max_displacement)
             out.append(CheckItem.upper("deflection", g.max_displacement, self.deflection_limit, "m", g.name))

@@ -8,7 +8,9 @@ the structure is relaxed to static equilibrium:
   peak the geometry is moved back to the peak and the velocities are reset) and fictitious masses
   m_i = s/2 Σ (EA/l0 + |N|/l + 4 EI/l³) (Barnes; Douthe 2007's bending term) for a unit time step;
 - optionally polished by Newton's method on the same energy (exact Hessian by complex step);
-- stops when the largest out-of-balance nodal force is below ``max(rtol * scale, atol)``.
+- stops when the largest out-of-balance nodal force is below ``max(rtol * scale, atol)``;
+- checks that the equilibrium reached is stable (positive definite tangent stiffness,
+  :mod:`gscad.analysis.stability`); an unstable one is pushed along its unstable mode and relaxed again.
 
 The rod energy and forces are in :mod:`gscad.analysis._rod`.
 
@@ -402,8 +404,9 @@ def relax(
             step[free] = stab.mode
             x = x + _push(x[used]) * step.reshape(-1, 3)
             push_rtol = max(rtol, PUSH_RTOL) if newton else rtol
-            x, it, rs, res, tol, ok = _dynamic_relaxation(
-                sysm, x, fext, fixed, push_rtol, atol, max(max_iterations - total_it, 1), mass_safety, cb, total_it)
+            x, it, rs, res, tol, ok = _dynamic_relaxation(sysm, x, fext, fixed, push_rtol, atol,
+                                                          max(max_iterations - total_it, 1), mass_safety, cb,
+                                                          total_it)
             total_it += it
             resets += rs
             if newton:
@@ -424,12 +427,12 @@ PUSH_RTOL = 1e-4
 
 
 def _push(x: np.ndarray) -> float:
-    """Amplitude of the push along an unstable mode (largest entry 1): 1 % of the diagonal of the box of x, m."""
+    """Amplitude of a push along an unstable mode (largest entry 1): 1 % of the diagonal of x's box, m."""
     return 0.01 * max(float(np.linalg.norm(x.max(axis=0) - x.min(axis=0))), 1e-9)
 
 
 def _floor(res: float, l0: np.ndarray, mass: np.ndarray) -> float:
-    """ω² (1/s²) that a residual ``res`` (N) can fake: res / (l0_min m_median) (see gscad.analysis.stability)."""
+    """ω² (1/s²) that a residual ``res`` (N) can fake: res / (l0_min m_median) (gscad.analysis.stability)."""
     return float(res / (l0.min() * np.median(mass))) if len(mass) else 0.0
 
 

@@ -57,7 +57,8 @@ def _loads(m, er):
     F = np.zeros((m.n_nodes, 3))
     F[:, 2] = -100.0
     return LoadSet([LoadCase("G", "G", er.external_loads), LoadCase("S", "S", F)],
-                   [Combination("ULS S", "ULS", {"G": 1.35, "S": 1.5}), Combination("SLS S", "SLS", {"G": 1.0, "S": 1.0})])
+                   [Combination("ULS S", "ULS", {"G": 1.35, "S": 1.5}),
+                    Combination("SLS S", "SLS", {"G": 1.0, "S": 1.0})])
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +107,7 @@ def test_items_carry_value_limit_utilisation_and_verdict(erected):
     assert by["stability"].passed
     for i in ch.items:
         assert i.passed == (i.utilisation <= 1)
+    assert ch.worst.name == "deflection" and ch.worst.utilisation == max(i.utilisation for i in ch.items)
     d = ch.to_dict()
     assert [(i["name"], i["verdict"]) for i in d["items"]] == [(i.name, "PASS" if i.passed else "FAIL")
                                                                 for i in ch.items]
