@@ -71,6 +71,15 @@ def test_every_utilisation_is_at_most_0_90(design, deviation):
     assert not over, f"utilisation above {MAX_UTILISATION}: {over} (all: { {k: round(v, 3) for k, v in u.items()} })"
 
 
+def test_every_item_of_the_verdict_has_the_margin(design):
+    # the checks' own list (gscad.analysis.Checks.items: erection stress, stress, deflection, buckling,
+    # deviation, stability, and any check added later), each utilisation <= 1 when it passes
+    items = design.checks.items
+    assert {"erection stress", "stress", "deflection", "buckling", "deviation"} <= {i.name for i in items}
+    over = {i.name: round(i.utilisation, 3) for i in items if not (i.passed and i.utilisation <= MAX_UTILISATION)}
+    assert not over, f"utilisation above {MAX_UTILISATION} or failed: {over}"
+
+
 def test_the_limits_are_the_documented_ones(design):
     # the allowables of the paper's GFRP (REFERENCES.md): 400 MPa / 3 long term, 400 MPa / 2 short term;
     # buckling factor >= 3 and deflection <= span / 200, span = the largest plan distance between two
