@@ -9,7 +9,7 @@ from typing import Optional
 
 import typer
 
-from gscad.cli._options import DEFAULTS, apply, load_config
+from gscad.cli._options import CONFIG_OPTION, apply, help_for, load_config
 from gscad.errors import InputError
 
 __all__ = ["register", "parse_range"]
@@ -44,17 +44,19 @@ def _uv_range(text: str | None, name: str) -> tuple[float, float] | None:
 
 
 _HELP = {
-    "cut": "Cutting outline face, z=H or plane:px,py,pz,nx,ny,nz; its kept side must be covered (demo default: "
-           "the target surface, trimmed at z=0).",
-    "extend": "FILE is the target surface: mesh its extension by this many metres.",
-    "objective": "max_utilisation, total_length, bar_count, connector_count or max_shear.",
+    "cut": "Cutting outline: face, z=H or plane:px,py,pz,nx,ny,nz; its kept part must be covered "
+           "(design file: domain.cut; default face for a file, z=0 for the demo).",
+    "extend": "The domain: FILE extended by this many metres on every side (design file: domain.extend; "
+              "default 2.0).",
+    "objective": "max_utilisation, total_length, bar_count, connector_count or max_shear (design file: "
+                 "search.objective).",
     "angle": "Range of guide 0's direction, degrees LOW,HIGH (default 0,90).",
     "crossing": "Range of the angle between the guides, degrees LOW,HIGH (default 90).",
-    "guides": "Guide kinds, comma separated: geodesic, planar, vertical, iso.",
+    "guides": "Guide kinds, comma separated: geodesic, planar, vertical, iso (design file: guides.kind).",
     "progress": "Progress bar (default: when stderr is a terminal).",
-    "workers": "Worker processes (default: all cores).",
+    "workers": "Worker processes (design file: search.workers).",
     "u": "Range of O's u, LOW,HIGH (default: the middle half of the target).",
-    "tube": "Tube DxT in mm, e.g. 41.7x3.5 (default: the demo's).",
+    "tube": "Tube DxT in mm, e.g. 41.7x3.5 (design file: section.tube).",
     "out": "Best grid JSON; the trial table (CSV) and figures (PNG) go next to it.",
 }
 
@@ -62,77 +64,81 @@ _HELP = {
 def register(app: typer.Typer) -> None:
     @app.command("search")
     def search(
-        file: str = typer.Argument(..., help="Domain surface file (.step .iges .brep .3dm) or 'demo'."),
-        pitch: float = typer.Option(DEFAULTS.mesh.pitch, "--pitch", help="Compass opening w (node spacing), m "
-                                                                         "(design file: mesh.pitch)."),
+        file: str = typer.Argument(..., help="Design surface file (.step .iges .brep .3dm, .json) or 'demo'."),
+        config: Optional[Path] = CONFIG_OPTION(),
+        face: Optional[str] = typer.Option(None, "--face", help="Face of FILE (index, name, or 'all' to refit "
+                                                                "the faces as one sheet) (design file: surface.face)."),
+        units: Optional[str] = typer.Option(None, "--units", help="Length unit of FILE (mm, cm, m, in, ft, or "
+                                                                  "metres per unit) (design file: surface.units)."),
+        pitch: Optional[float] = typer.Option(None, "--pitch", help=help_for("Compass opening w (node spacing), m.",
+                                                                             "mesh.pitch")),
         cut: Optional[str] = typer.Option(None, "--cut", help=_HELP["cut"]),
         extend: Optional[float] = typer.Option(None, "--extend", help=_HELP["extend"]),
-        trials: int = typer.Option(DEFAULTS.search.trials, "--trials",
-                                   help="Number of trials (scan + differential evolution) "
-                                        "(design file: search.trials)."),
+        trials: Optional[int] = typer.Option(None, "--trials", help=help_for(
+            "Number of trials (scan + differential evolution).", "search.trials")),
         workers: Optional[int] = typer.Option(None, "--workers", help=_HELP["workers"]),
-        seed: int = typer.Option(DEFAULTS.search.seed, "--seed",
-                                 help="Seed (same seed, same result) (design file: search.seed)."),
-        objective: str = typer.Option(DEFAULTS.search.objective, "--objective", help=_HELP["objective"]),
-        coverage: float = typer.Option(100 * DEFAULTS.search.coverage, "--coverage",
-                                       help="Smallest covered share of the target, % "
-                                            "(design file: search.coverage, as a fraction)."),
-        locking: float = typer.Option(DEFAULTS.mesh.shear_limit_deg, "--shear-limit", "--locking",
-                                      help="Largest shear angle before locking, degrees "
-                                           "(design file: mesh.shear_limit_deg)."),
+        seed: Optional[int] = typer.Option(None, "--seed", help=help_for("Seed (same seed, same result).",
+                                                                         "search.seed")),
+        objective: Optional[str] = typer.Option(None, "--objective", help=_HELP["objective"]),
+        coverage: Optional[float] = typer.Option(None, "--coverage",
+                                                 help="Smallest covered share of the target, % (design file: "
+                                                      "search.coverage, as a fraction; default 99.9 %)."),
+        locking: Optional[float] = typer.Option(None, "--shear-limit", "--locking", help=help_for(
+            "Largest shear angle before locking, degrees.", "mesh.shear_limit_deg")),
         angle: Optional[str] = typer.Option(None, "--angle", help=_HELP["angle"]),
         crossing: Optional[str] = typer.Option(None, "--crossing", help=_HELP["crossing"]),
         u: Optional[str] = typer.Option(None, "--u", help=_HELP["u"]),
         v: Optional[str] = typer.Option(None, "--v", help="Range of O's v, LOW,HIGH."),
-        guides: str = typer.Option("geodesic", "--guides", help=_HELP["guides"]),
+        guides: Optional[str] = typer.Option(None, "--guides", help=_HELP["guides"]),
         tube: Optional[str] = typer.Option(None, "--tube", help=_HELP["tube"]),
-        material: str = typer.Option(DEFAULTS.material.name, "--material",
-                                     help="Tube material: gfrp or timber (design file: material.name)."),
+        material: Optional[str] = typer.Option(None, "--material", help=help_for("Tube material: gfrp or timber.",
+                                                                                 "material.name")),
         progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help=_HELP["progress"]),
         out: Path = typer.Option(Path("best.json"), "--out", help=_HELP["out"]),
     ) -> None:
-        """Search guide curves: every trial meshes the domain and is checked for coverage and stress."""
-        from gscad.cli.mesh import parse_cut
+        """Search guide curves: every trial meshes the domain and is checked for coverage and stress.
+
+        FILE is the surface to build, as in ``gscad mesh`` and ``gscad run``: the shape and domain
+        stages make its domain (its extension) and the kept part to cover (cut by the face's own
+        outline, or by --cut)."""
+        from gscad import stages
+        from gscad.cli.mesh import parse_cut, source_of
         from gscad.compass.search import SearchSpace, search_guides
         from gscad.compass.search_plots import plot_best, plot_trials, save_figure
-        from gscad.data import demo
-        from gscad.materials import Tube
 
-        spec = parse_cut(cut)
-        if file == "demo":  # cover the kept piece of the demo's domain above --cut (default z = 0)
-            from gscad.surfaces.domain import cut as cut_domain
-
-            cutting = None if spec is None else spec.cutting(None, "the demo surface")
-            domain = demo.domain_surface() if extend is None else demo.domain_surface(float(extend))
-            target = trim = cut_domain(domain, cutting if cutting is not None else demo.cutting(), keep="largest")
-        else:
+        cfg = load_config(config)
+        cfg.surface.source = source_of(file)
+        face_value = None if face is None else (int(face) if face.strip().lstrip("-").isdigit() else face)
+        try:  # a number of metres per unit, or a unit's name
+            units_value = None if units is None else float(units)
+        except ValueError:
+            units_value = units
+        kinds = None if guides is None else tuple(k.strip().lower() for k in guides.split(",") if k.strip())
+        cfg = apply(cfg, {
+            "surface.face": ("--face", face_value), "surface.units": ("--units", units_value),
+            "domain.extend": ("--extend", extend), "domain.cut": ("--cut", parse_cut(cut)),
+            "mesh.pitch": ("--pitch", pitch), "search.trials": ("--trials", trials), "search.seed": ("--seed", seed),
+            "search.workers": ("--workers", workers), "search.objective": ("--objective", objective),
+            "search.coverage": ("--coverage", None if coverage is None else coverage / 100.0),
+            "mesh.shear_limit_deg": ("--shear-limit", locking), "section.tube": ("--tube", tube),
+            "material.name": ("--material", material)})
+        surface = None
+        if file != "demo" and Path(file).suffix.lower() == ".json":
             from gscad.cli.surface import load_surface
 
-            srf = load_surface(file)
-            cutting = None if spec is None else spec.cutting(getattr(srf, "boundary", None), file)
-            trim = cutting
-            if extend is not None:
-                from gscad.surfaces.domain import extend as extend_surface
-
-                domain = extend_surface(srf, float(extend))
-                target = cutting if cutting is not None else srf
-            else:
-                domain = srf
-                if cutting is None:
-                    raise InputError("give --cut (the kept side is the target) or --extend (FILE is the "
-                                     "target and its extension the domain)")
-                target = cutting
-        section = demo.tube() if tube is None else Tube.parse(tube)
-        mat = apply(load_config(None), {"material.name": ("--material", material)}).material.material
+            surface = load_surface(file)
+        dom = stages.domain(cfg, stages.shape(cfg, surface))
+        section, mat = cfg.tube, cfg.material.material
+        pitch, coverage, locking = cfg.mesh.pitch, cfg.search.coverage, cfg.mesh.shear_limit_deg
         space = SearchSpace(u=_uv_range(u, "--u"), v=_uv_range(v, "--v"),
                             angle=parse_range(angle, "--angle", (0.0, math.pi / 2)),
                             crossing=parse_range(crossing, "--crossing", (math.pi / 2, math.pi / 2)),
-                            kinds=tuple(k.strip().lower() for k in guides.split(",") if k.strip()))
+                            kinds=kinds or (cfg.guides.kind,))
         show = sys.stderr.isatty() if progress is None else progress
-        res = search_guides(domain, target, pitch, section, mat, space=space,
-                            coverage_min=coverage / 100.0, locking_angle=math.radians(locking),
-                            objective=objective, trials=trials, seed=seed, max_workers=workers, progress=show,
-                            cutting=trim)
+        res = search_guides(dom.domain, dom.cut, pitch, section, mat, space=space, coverage_min=coverage,
+                            locking_angle=math.radians(locking), objective=cfg.search.objective,
+                            trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers,
+                            progress=show, cutting=dom.cut)
         typer.echo(f"surface: {file}")
         typer.echo(f"trials: {res.nfev} ({res.n_feasible} feasible) in {res.elapsed:.1f} s")
         typer.echo(res.message)
