@@ -308,7 +308,7 @@ class AnalysisConfig(_Section):
     snap: float = 0.2  #: cut end stubs shorter than this fraction of the pitch are dropped (anchor at the last crossing)
     supports: str = "pinned"  #: anchors "pinned" or "clamped"
     subdivide: int = 1  #: finite elements per grid segment
-    prune: bool = True  #: drop the dangling parts (bar ends beyond their last crossing, corner knees)
+    prune: bool = True  #: drop the dangling parts (bar ends beyond their last crossing, corner knees, parts not held)
     #: factors of the governing buckling combination solved geometrically nonlinearly (report only; [] = none)
     nonlinear_factors: list = field(default_factory=lambda: [1.0, 1.5])
 

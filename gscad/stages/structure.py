@@ -80,8 +80,9 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
 
     Swivel couplers at the layers' eccentricity (``built.layer_offset``; with e = 0 a bar could spin
     about the line through its two pins), anchors ``analysis.supports``, end stubs shorter than
-    ``analysis.snap`` x pitch anchored at their last node, and (``analysis.prune``) dangling parts and
-    corner knees of two bars dropped. The two bracing layers of "both" are not modelled apart: every
+    ``analysis.snap`` x pitch anchored at their last node, and (``analysis.prune``) dangling parts, parts
+    the supports do not hold (a warning names them and where) and corner knees of two bars dropped;
+    without it, a part hanging free is refused before the erection. The two bracing layers of "both" are not modelled apart: every
     member is a chain of the grid nodes it joins, pinned there with the bars.
     The deflection limit is ``trimmed_span(trimmed) / analysis.deflection_limit``, the deviation limit
     (of the erected nodes from ``design_surface``, the surface built) ``... / analysis.deviation_limit``.
@@ -96,8 +97,8 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
         trimmed, cfg.tube, material, bracing=braces or None, eccentricity=built.layer_offset,
         support_kind=a.supports, subdivide=a.subdivide, snap=a.snap * float(trimmed.pitch),
         brace_section=cfg.brace_tube)
-    if a.prune:
-        model = model.pruned(corners=True)
+    if a.prune:  # parts not held by the supports are dropped too, with a warning that says where
+        model = model.pruned(corners=True, free=True)
     outline = [] if bracing is None else [m.points.copy() for m in bracing.members if m.direction == "o"]
     # with outline bracing, every side of every cut-cell triangle must be a bar, ground or a built member
     unbraced = unbraced_cut_cells(model) if braces and "outline" in bracing.info else []
