@@ -123,10 +123,16 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
     return result
 
 
+#: resolution at which choose_guides compares the candidates' margins: round-off, BLAS kernels or solver
+#: paths of another machine move an erected design's margin by orders of magnitude less
+MARGIN_RESOLUTION = 1e-3
+
+
 def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
                   design_surface: Optional["Surface"] = None, progress: bool = False) -> StructuralChoice:
     """Analyse the ``search.structural`` best feasible trials of the search (by its objective) and keep
-    the one whose worst check has the largest margin (see :func:`check_margin`).
+    the one whose worst check has the largest margin (see :func:`check_margin`), the margins compared at
+    :data:`MARGIN_RESOLUTION` (ties: the trial the search ranked first).
 
     The compass search ranks guides by a geometric objective (Eq. 3 stress, length, ...); the buckling
     of a lattice shell depends on how its bars cross the flattest, most loaded parts, which that
@@ -163,7 +169,9 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
                "passed": bool(ch is not None and ch.passed), "erection_stress_max_Pa": e.stress_max,
                "buckling_factor": None if ch is None else ch.buckling_factor}
         table.append(row)
-        if best is None or margin > best_margin:
+        # margins compared at MARGIN_RESOLUTION (an erection converged on another machine differs far below
+        # it); equal margins keep the trial the search ranked first
+        if best is None or round(margin / MARGIN_RESOLUTION) > round(best_margin / MARGIN_RESOLUTION):
             best, best_margin = (row, meshed, built, analysed), margin
     if best is None:
         raise MeshingError("none of the best guide trials could be erected and checked: raise "
