@@ -16,7 +16,7 @@ import typer
 from gscad.config import DesignConfig
 from gscad.errors import InputError
 
-__all__ = ["DEFAULTS", "CONFIG_OPTION", "default", "load_config", "apply", "pairs", "floats"]
+__all__ = ["DEFAULTS", "CONFIG_OPTION", "default", "load_config", "apply", "pairs", "floats", "face_and_units"]
 
 #: the design file's defaults: the defaults of every option
 DEFAULTS = DesignConfig()
@@ -37,6 +37,17 @@ def help_for(text: str, key: str) -> str:
 def CONFIG_OPTION() -> Any:  # noqa: N802 - used like a constant in the signatures
     return typer.Option(None, "--config", "-c", help="Design file (TOML) whose values replace the defaults; "
                                                      "the options given replace its values.")
+
+
+def face_and_units(face: Optional[str], units: Optional[str]) -> tuple[Any, Any]:
+    """``--face`` and ``--units`` as the design file takes them: a face index (a string of digits) or
+    name ('all': every face as one sheet), a unit name or a number of metres per unit."""
+    face_value = None if face is None else (int(face) if face.strip().lstrip("-").isdigit() else face)
+    try:
+        units_value = None if units is None else float(units)
+    except ValueError:
+        units_value = units
+    return face_value, units_value
 
 
 def load_config(path: Optional[Path]) -> DesignConfig:

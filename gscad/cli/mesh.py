@@ -12,7 +12,7 @@ from typing import Optional
 
 import typer
 
-from gscad.cli._options import CONFIG_OPTION, apply, floats, help_for, load_config
+from gscad.cli._options import CONFIG_OPTION, apply, face_and_units, floats, help_for, load_config
 from gscad.errors import InputError
 
 __all__ = ["register", "parse_origin", "parse_cut"]
@@ -86,11 +86,7 @@ def register(app: typer.Typer) -> None:
         cfg = load_config(config)
         cfg.surface.source = source_of(file)
         cfg.guides.mode = "given"
-        face_value = None if face is None else (int(face) if face.strip().lstrip("-").isdigit() else face)
-        try:  # a number of metres per unit, or a unit's name
-            units_value = None if units is None else float(units)
-        except ValueError:
-            units_value = units
+        face_value, units_value = face_and_units(face, units)
         cfg = apply(cfg, {
             "surface.face": ("--face", face_value), "surface.units": ("--units", units_value),
             "surface.fair": ("--fair", fair), "domain.extend": ("--extend", extend),

@@ -9,7 +9,7 @@ from typing import Optional
 
 import typer
 
-from gscad.cli._options import CONFIG_OPTION, apply, help_for, load_config
+from gscad.cli._options import CONFIG_OPTION, apply, face_and_units, help_for, load_config
 from gscad.errors import InputError
 
 __all__ = ["register", "parse_range"]
@@ -108,11 +108,7 @@ def register(app: typer.Typer) -> None:
 
         cfg = load_config(config)
         cfg.surface.source = source_of(file)
-        face_value = None if face is None else (int(face) if face.strip().lstrip("-").isdigit() else face)
-        try:  # a number of metres per unit, or a unit's name
-            units_value = None if units is None else float(units)
-        except ValueError:
-            units_value = units
+        face_value, units_value = face_and_units(face, units)
         kinds = None if guides is None else tuple(k.strip().lower() for k in guides.split(",") if k.strip())
         cfg = apply(cfg, {
             "surface.face": ("--face", face_value), "surface.units": ("--units", units_value),
