@@ -120,7 +120,8 @@ class Design:
     def demo(cls, **kw: Any) -> "Design":
         """The built-in Solidays-like case: demo blob, fairing on, a guide search of 300 trials, and the
         structural choices of :data:`gscad.data.demo.DESIGN` (cutting plane, tube, bracing), which the
-        study of benchmarks/bench_demo_design.py picked so that every check passes."""
+        study of benchmarks/bench_demo_design.py picked so that every check passes with a utilisation of
+        at most :data:`gscad.data.demo.MAX_UTILISATION` (asserted by tests/test_demo_verdict.py)."""
         from gscad.data import demo
 
         cfg = DesignConfig()
