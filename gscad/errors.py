@@ -13,6 +13,7 @@ __all__ = [
     "ConvergenceError",
     "ExportError",
     "MissingExtraError",
+    "Interrupted",
 ]
 
 
@@ -38,6 +39,19 @@ class ConvergenceError(GscadError):
 
 class ExportError(GscadError):
     """An output file could not be written; earlier files are left as they were."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a long computation (the guide search) after it had found something.
+
+    A KeyboardInterrupt (so code that stops on Ctrl-C stops on it too) whose message says what was done
+    and written (``gscad`` prints it and exits with 130); ``result`` is what was found so far (a
+    SearchResult), or None.
+    """
+
+    def __init__(self, message: str, result: object = None) -> None:
+        super().__init__(message)
+        self.result = result
 
 
 class MissingExtraError(GscadError, ImportError):

@@ -19,6 +19,7 @@ from typing import Any, Callable, Optional
 
 from gscad import stages
 from gscad.config import DesignConfig
+from gscad.errors import Interrupted
 from gscad.materials import Material, Tube
 from gscad.stages import (
     AnalysisResult,
@@ -34,6 +35,21 @@ from gscad.stages import (
 )
 
 __all__ = ["Design", "StageTime", "unbraced_cut_cells", "check_margin", "nonlinear_path"]
+
+
+def _interrupted_search(exc: Interrupted, out: str | Path | None) -> Interrupted:
+    """The Interrupted to raise for a guide search stopped by Ctrl-C, after writing its best net so far
+    (``mesh/search_best.json``) and trial table (``mesh/search_trials.csv``) into ``out`` when it has
+    feasible trials."""
+    res = exc.result
+    if res is None or out is None or not res.n_feasible or res.grid is None:
+        return Interrupted(f"{exc}; no feasible trial yet, nothing written", res)
+    mesh = Path(out) / "mesh"
+    best = mesh / "search_best.json"
+    (res.trimmed if res.trimmed is not None else res.grid).save_json(best)
+    res.table_csv(mesh / "search_trials.csv")
+    return Interrupted(f"{exc}; best so far written to {best} ({res.n_feasible} feasible trials; trial table "
+                       f"{mesh / 'search_trials.csv'})", res)
 
 
 @dataclass
@@ -176,15 +192,28 @@ class Design:
 
     # ------------------------------------------------------------------ the chain
     def run(self, out: str | Path | None = None) -> "Design":
-        """Run every stage; with ``out``, write every output file and the report there."""
+        """Run every stage; with ``out``, write every output file and the report there.
+
+        ``out`` is checked first (a folder, or one that can be made, that files can be written in):
+        ExportError before any stage runs. Ctrl-C during the guide search raises
+        :class:`gscad.errors.Interrupted`; with ``out`` and feasible trials, the best net so far and the
+        trial table are written into ``out/mesh/`` first (the message names them).
+        """
         cfg = self.config.check()
+        if out is not None:
+            from gscad._files import check_writable_dir
+
+            check_writable_dir(out, "out")
         self.timings, self.files = [], {}
         self.shape_result = self.domain_result = self.mesh_result = None
         self.fabrication_result = self.analysis_result = self.structural = self.report_result = None
         self.shape_result = self._stage("shape", lambda: stages.shape(cfg))
         self.domain_result = self._stage("domain and cut", lambda: stages.domain(cfg, self.shape_result))
-        self.mesh_result = self._stage("guides and compass net",
-                                       lambda: stages.mesh(cfg, self.domain_result, progress=self.progress))
+        try:
+            self.mesh_result = self._stage("guides and compass net",
+                                           lambda: stages.mesh(cfg, self.domain_result, progress=self.progress))
+        except Interrupted as exc:
+            raise _interrupted_search(exc, out) from None
         self.fabrication_result = self._stage("fabrication", lambda: stages.fabricate(cfg, self.mesh_result.trimmed))
         if cfg.analysis.run:
             if self.mesh_result.search is not None and cfg.search.structural > 0:

@@ -81,9 +81,10 @@ def write_analysis(result: "AnalysisResult", folder: Path, gwa: Path | None = No
     """The files of an analysis (``gscad run``'s analysis/ folder, ``gscad analyse --out``): model.json,
     erected.json, loads.json, stress.png, checks.json (when the erection converged) and the GSA file
     (``gwa``, default folder/model.gwa). Returns {name: path}."""
+    from gscad._files import ensure_dir
     from gscad.analysis import gsa
 
-    folder.mkdir(parents=True, exist_ok=True)
+    ensure_dir(folder)
     gwa = folder / "model.gwa" if gwa is None else gwa
     files = {"model.json": result.model.save(folder / "model.json"),
              "erected.json": write_json(folder / "erected.json", result.erected.to_dict()),

@@ -12,7 +12,8 @@ from gscad.errors import ExportError
 def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
     target = tmp_path / "cuts.csv"
     write_text(target, "old\n")
-    with pytest.raises(RuntimeError):
+    # a writer's own failure (build123d raises RuntimeError("Failed to write STEP file")) is an ExportError
+    with pytest.raises(ExportError, match="cuts.csv: writer crashed"):
         with atomic_path(target) as tmp:
             tmp.write_text("half")
             raise RuntimeError("writer crashed")

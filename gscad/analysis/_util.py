@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -15,19 +13,11 @@ __all__ = ["write_json_atomic", "merge_points", "nearest_nodes", "prune_model", 
 
 
 def write_json_atomic(path: str | Path, data: dict) -> Path:
-    """Write ``data`` as sorted JSON through a temporary file in the same folder, then rename."""
-    path = Path(path)
-    text = json.dumps(data, sort_keys=True, indent=1)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    """Write ``data`` as sorted JSON through gscad._files (atomic, the usual file mode, ExportError on
+    failure, no temporary file left)."""
+    from gscad._files import write_text
+
+    return write_text(path, json.dumps(data, sort_keys=True, indent=1))
 
 
 def merge_points(pts: np.ndarray, tol: float) -> np.ndarray:

@@ -17,14 +17,13 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from gscad._files import write_text
 from gscad.analysis import frame as fr
 from gscad.analysis.loads import LoadSet
 from gscad.analysis.model import StructuralModel
@@ -196,14 +195,7 @@ def write(model: StructuralModel, path: str | Path, erected: ErectedShape | None
     """Write the model (erected geometry if given, every load case and combination) as a .gwa file."""
     path = Path(path)
     text = gwa_text(model, erected, loads, **kw)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise ExportError(f"cannot write {path}: {exc}") from None
-    return path
+    return write_text(path, text)  # atomic (gscad._files): ExportError naming the file, no temporary file left
 
 
 # ---------------------------------------------------------------------------------------------- reader

@@ -1,7 +1,9 @@
 """The ``gscad`` command. Each stage adds its sub-commands from its own module in this package.
 
 Errors of gscad end the command with exit code 2 and a one-line reason; nothing else is printed
-unless ``--verbose`` is given.
+unless ``--verbose`` is given. Ctrl-C ends it with exit code 130 ("gscad: interrupted…", with what was
+written when the guide search was stopped); SIGTERM and SIGHUP end it with 128 + the signal number,
+after the temporary files of the writes under way are removed (gscad._files.handle_signals).
 """
 
 from __future__ import annotations
@@ -46,15 +48,20 @@ _register()
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
+    from gscad._files import handle_signals
+
     try:
-        rc = app(args=argv, standalone_mode=False)
+        with handle_signals():
+            rc = app(args=argv, standalone_mode=False)
     except GscadError as exc:
         typer.echo(f"gscad: error: {exc}", err=True)
         return 2
     except typer.Exit as exc:
         return exc.exit_code
-    except typer.Abort:
-        typer.echo("gscad: aborted", err=True)
+    except (typer.Abort, KeyboardInterrupt) as exc:  # click turns Ctrl-C into Abort (from the interrupt)
+        cause = exc if isinstance(exc, KeyboardInterrupt) else (exc.__cause__ or exc.__context__)
+        text = (str(cause) or "interrupted") if isinstance(cause, KeyboardInterrupt) else "aborted"
+        typer.echo(f"gscad: {text}", err=True)
         return 130
     except Exception as exc:
         show = getattr(exc, "show", None)

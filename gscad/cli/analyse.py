@@ -113,8 +113,12 @@ def register(app: typer.Typer) -> None:
         """Erect the grid (dynamic relaxation), load it (Eurocodes) and check stress, deflection, buckling."""
         from gscad import stages
         from gscad.compass.grid import TrimmedGrid
+        from gscad._files import check_writable_dir, check_writable_file
         from gscad.pipeline_outputs import write_analysis
 
+        check_writable_dir(out, "--out")  # before any computation
+        if gwa is not None:
+            check_writable_file(gwa, "--gwa")
         cfg = load_config(config)
         if snow is not None:
             cfg.loads.snow = _snow(snow, cfg.loads.snow)
@@ -166,9 +170,10 @@ def register(app: typer.Typer) -> None:
                    f"(allowable long term {material_.allowable('long') / 1e6:.0f} MPa)")
         typer.echo(f"deviation from the compass mesh: max {erected.deviation_max * 1e3:.0f} mm, "
                    f"mean {erected.deviation_mean * 1e3:.0f} mm")
+        from gscad._files import save_figure, write_text
         from gscad.analysis.plots import deviation_figure
 
-        deviation_figure(erected).savefig(out / "deviation.png", dpi=120)
+        save_figure(deviation_figure(erected), out / "deviation.png", dpi=120, bbox_inches=None)
         ch = result.checks
         if ch is not None:
             g = ch.governing()
@@ -187,13 +192,14 @@ def register(app: typer.Typer) -> None:
                     if row["converged"] else "no equilibrium found"))
             typer.echo(f"checks: {'PASS' if ch.passed else 'FAIL'}")
         typer.echo(f"GSA file: {files['model.gwa']}")
-        (out / "summary.txt").write_text(json.dumps({"erection_stress_max": erected.stress_max,
-                                                     "deviation_max": erected.deviation_max,
-                                                     "deviation_mean": erected.deviation_mean}, sort_keys=True))
+        write_text(out / "summary.txt", json.dumps({"erection_stress_max": erected.stress_max,
+                                                    "deviation_max": erected.deviation_max,
+                                                    "deviation_mean": erected.deviation_mean}, sort_keys=True))
 
 
 def _mode_figure(result, path: Path) -> None:
     """The buckling mode of the governing combination, drawn on the erected shape."""
+    from gscad._files import save_figure
     from gscad.analysis import frame as fr
     from gscad.analysis.plots import mode_figure
 
@@ -202,5 +208,5 @@ def _mode_figure(result, path: Path) -> None:
     frm = fr.build_frame(model, erected.nodes)
     bk = fr.buckling(frm, result.loads.forces(worst.name) - erected.external_loads,
                      prestress=erected.axial_force, k=1)
-    mode_figure(erected.nodes, model.elements, bk.modes[0], bk.critical,
-                amplitude=0.05 * model.span()).savefig(path, dpi=120)
+    save_figure(mode_figure(erected.nodes, model.elements, bk.modes[0], bk.critical,
+                            amplitude=0.05 * model.span()), path, dpi=120, bbox_inches=None)

@@ -9,7 +9,10 @@ from pathlib import Path
 import typer
 
 
-def _run(design, out: Path, quiet: bool) -> None:
+def _run(design, out: Path, quiet: bool, option: str = "--out") -> None:
+    from gscad._files import check_writable_dir
+
+    check_writable_dir(out, option)  # before any computation
     design.progress = not quiet and sys.stderr.isatty()
     design.run(out)
     if quiet:
@@ -53,4 +56,5 @@ def register(app: typer.Typer) -> None:
         from gscad.pipeline import Design
 
         design = Design.from_toml(design_file)
-        _run(design, out or design.config.resolve(design.config.output.dir), quiet)
+        _run(design, out or design.config.resolve(design.config.output.dir), quiet,
+             "--out" if out is not None else f"[output] dir of {design_file}")

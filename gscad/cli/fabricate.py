@@ -49,8 +49,10 @@ def register(app: typer.Typer) -> None:
         """Write cutting lists (CSV, JSON), the flat layout (DXF, PNG, STEP), the 3D grid (STEP, DXF, glTF)."""
         from gscad import stages
         from gscad.compass.grid import TrimmedGrid
+        from gscad._files import check_writable_dir
         from gscad.errors import InputError
 
+        check_writable_dir(out, "--out")  # before any computation
         cfg = apply(load_config(config), {
             "fabrication.stock": ("--stock", stock), "fabrication.layer_offset": ("--layer-offset", layer_offset),
             "fabrication.clearance": ("--clearance", clearance), "fabrication.bracing": ("--bracing", bracing),

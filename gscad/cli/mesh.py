@@ -81,8 +81,12 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Mesh a surface with the compass method; print the node counts and checks."""
         from gscad import stages
+        from gscad._files import check_writable_file
         from gscad.compass import metrics
 
+        for path, option in ((out, "--out"), (png, "--png")):  # before any computation
+            if path is not None:
+                check_writable_file(path, option)
         cfg = load_config(config)
         cfg.surface.source = source_of(file)
         cfg.guides.mode = "given"

@@ -104,8 +104,10 @@ def register(app: typer.Typer) -> None:
         from gscad import stages
         from gscad.cli.mesh import parse_cut, source_of
         from gscad.compass.search import SearchSpace, search_guides
+        from gscad._files import check_writable_file
         from gscad.compass.search_plots import plot_best, plot_trials, save_figure
 
+        check_writable_file(out, "--out")  # the trial table and figures go next to it; before any computation
         cfg = load_config(config)
         cfg.surface.source = source_of(file)
         face_value, units_value = face_and_units(face, units)
@@ -166,6 +168,13 @@ def register(app: typer.Typer) -> None:
             written.append(save_figure(plot_best(res, view="3d"), Path(f"{stem}_mesh3d.png")))
         for p in written:
             typer.echo(f"wrote: {p}")
+        if res.interrupted:  # Ctrl-C: the best so far is written above; gscad exits with 130
+            from gscad.errors import Interrupted
+
+            what = (f"best so far written to {out} ({res.n_feasible} feasible; trial table {csv_path})"
+                    if res.n_feasible and res.grid is not None
+                    else f"no feasible trial yet; trial table written to {csv_path}")
+            raise Interrupted(f"interrupted after {res.nfev} trials; {what}", res)
         if not res.success:  # the files above are written all the same (the best trial found)
             from gscad.errors import MeshingError
 

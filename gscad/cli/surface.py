@@ -19,6 +19,13 @@ _UNITS_HELP = "Unit of the numbers in a CAD file (mm, cm, m, in, ft), replacing 
 _CAD_SUFFIXES = (".step", ".stp", ".iges", ".igs", ".brep", ".3dm")
 
 
+def _check_outputs(**paths: Optional[Path]) -> None:
+    """The output files given (``--out``, ``--png``, ``--json``) can be written: checked before computing."""
+    for option, path in paths.items():
+        if path is not None:
+            _files.check_writable_file(path, f"--{option}")
+
+
 class CheckFailed(Exception):
     """A check that fails under ``--strict``: exit code 1 and the reason on stderr (gscad.cli.main
     treats it like a usage error: ``show()`` then ``exit_code``)."""
@@ -97,6 +104,7 @@ def register(app: typer.Typer) -> None:
         from gscad.surfaces.curvature import curvature_report
         from gscad.surfaces.plots import save_figure
 
+        _check_outputs(png=png, json=json_out)
         section = Tube.parse(tube)
         material = make_material(E, sigma)
         report = curvature_report(load_surface(file, face, units), section, material, parse_grid(samples), term)  # type: ignore[arg-type]
@@ -139,6 +147,7 @@ def register(app: typer.Typer) -> None:
 
         if out.suffix.lower() not in (".step", ".stp", ".brep", ".json"):
             raise InputError(f"--out {out} must end in .step, .stp, .brep or .json")
+        _check_outputs(out=out, png=png, json=json_out)
         section, material = Tube.parse(tube), make_material(E, sigma)
         new, report = fair(
             load_surface(file),

@@ -98,13 +98,12 @@ class Fabrication:
     def export(self, out: str | Path, *, step: bool = True, gltf: bool = True, dxf: bool = True,
                plot: bool = True, progress: Any = None) -> dict[str, Path]:
         """Write the files of OUTPUTS into folder ``out``; returns {name: path}."""
-        from gscad._files import write_bytes, write_json, write_text
+        from gscad._files import ensure_dir, write_bytes, write_json, write_text
         from gscad.fabrication import dxf as dxf_mod
         from gscad.fabrication import gltf as gltf_mod
         from gscad.fabrication import step as step_mod
 
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        out = ensure_dir(Path(out))  # ExportError if it is a file or cannot be made
         files: dict[str, Path] = {}
         files["cutting_list.csv"] = self.cutting.save_csv(out / "cutting_list.csv")
         files["pieces.csv"] = self.cutting.save_csv(out / "pieces.csv", pieces=True)

@@ -106,6 +106,10 @@ def mesh(cfg: DesignConfig, dom: DomainResult, *, progress: bool = False) -> Mes
         space=SearchSpace(kinds=(cfg.guides.kind,)), coverage_min=cfg.search.coverage,
         locking_angle=math.radians(cfg.mesh.shear_limit_deg), objective=cfg.search.objective,
         trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers, progress=progress)
+    if res.interrupted:  # Ctrl-C: the caller may write what was found (Design.run does)
+        from gscad.errors import Interrupted
+
+        raise Interrupted(f"interrupted after {res.nfev} trials", res)
     if res.grid is None or not res.success:
         raise MeshingError(f"guide search found no net that covers the target: {res.message}; "
                            "enlarge domain.extend, lower mesh.pitch or raise search.trials")
