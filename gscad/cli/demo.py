@@ -9,6 +9,12 @@ from pathlib import Path
 import typer
 
 
+def _figure(value: float, unit: str) -> str:
+    """A check's figure in the unit engineers read: MPa, mm, Hz, or a plain factor."""
+    scale, shown = {"Pa": (1e-6, "MPa"), "m": (1e3, "mm")}.get(unit, (1.0, unit))
+    return f"{value * scale:.4g} {shown}".rstrip()
+
+
 def _run(design, out: Path, quiet: bool, option: str = "--out") -> None:
     from gscad._files import check_writable_dir
 
@@ -23,8 +29,13 @@ def _run(design, out: Path, quiet: bool, option: str = "--out") -> None:
                f"splices: {s.get('splices')}; supports: {s.get('supports')}; mass: {s.get('mass_kg', 0):.0f} kg")
     if "erection_stress_max_Pa" in s:
         typer.echo(f"erection stress max: {s['erection_stress_max_Pa'] / 1e6:.0f} MPa "
-                   f"(long-term utilisation {s['erection_utilisation_long_term']:.2f}); deviation from the "
-                   f"compass mesh max {s['deviation_max_m'] * 1e3:.0f} mm")
+                   f"(long-term utilisation {s['erection_utilisation_long_term']:.2f}); moved from the "
+                   f"compass mesh by up to {s['deviation_max_m'] * 1e3:.0f} mm")
+    checks = design.checks
+    if checks is not None:
+        for item in checks.items:  # the verdict: every check with its value, limit and utilisation
+            typer.echo(f"  {item.name:<16} {_figure(item.value, item.unit):>12}  limit {_figure(item.limit, item.unit):>12}"
+                       f"  utilisation {item.utilisation:.2f}  {'PASS' if item.passed else 'FAIL'}")
     if s.get("buckling_factor") is not None:
         typer.echo(f"buckling factor: {s['buckling_factor']:.2f}; stiffness braced/unbraced: "
                    f"{s.get('stiffness_ratio') or float('nan'):.1f}; checks: "
