@@ -185,7 +185,9 @@ class DomainConfig(_Section):
     _table: ClassVar[str] = "domain"
     _parse: ClassVar[dict] = {"cut": lambda v, w: None if v is None else CutSpec.parse(v, w)}
 
-    extend: float = 2.0  #: m the target surface is extended by on every side to make the domain
+    #: m the target surface is extended by on every side to make the domain; (0, 10000] m, and at most 10 x
+    #: the surface's size (gscad.surfaces.extend)
+    extend: float = 2.0
     #: the cutting outline: "face" (the CAD face's own boundary), "z=H" (horizontal plane, keeps what is
     #: above) or "plane:px,py,pz,nx,ny,nz"; unset: "face" for a file, "z=0" for the demo (DesignConfig.cutting)
     cut: Optional[CutSpec] = None
@@ -193,7 +195,7 @@ class DomainConfig(_Section):
 
 @dataclass
 class MeshConfig(_Section):
-    pitch: float = 1.0  #: m between connectors along every bar
+    pitch: float = 1.0  #: m between connectors along every bar; [0.001, 100] m
     shear_limit_deg: float = 70.0  #: largest shear angle (change of the 90° bar angle) before the net locks, degrees
 
 
@@ -202,13 +204,15 @@ class GuidesConfig(_Section):
     mode: str = "search"  #: "search" (find them) or "given" (use the values below)
     kind: str = "geodesic"  #: "geodesic", "planar", "vertical" (planes through the z axis) or "iso"
     origin: list = field(default_factory=lambda: [0.5, 0.5])  #: crossing point O, domain (u, v) normalised to [0, 1]
-    angle_deg: float = 0.0  #: direction of the first guide from the u direction, degrees
+    angle_deg: float = 0.0  #: direction of the first guide from the u direction, degrees; [-360, 360]
     crossing_deg: float = 90.0  #: angle between the two guides at O, degrees
 
 
 @dataclass
 class SearchConfig(_Section):
-    trials: int = 200
+    trials: int = 200  #: [1, 1000000]
+    #: processes evaluating the trials; [1, 1024], capped at the machine's CPUs (with a warning) unless the
+    #: environment variable GSCAD_FORCE_WORKERS=1 is set (gscad.compass.search)
     workers: int = 2
     seed: int = 0
     coverage: float = 0.999  #: fraction of the target's area the net must cover
@@ -234,12 +238,12 @@ class MaterialConfig(_Section):
     "custom" with the values below. ``material`` is the Material they make (built when a key is set)."""
 
     name: str = "gfrp"  #: "gfrp", "timber", or "custom" with the values below
-    E: float = 25e9
-    G: float = 3.5e9
-    density: float = 1850.0
-    strength: float = 400e6
-    gamma_long: float = 3.0
-    gamma_short: float = 2.0
+    E: float = 25e9  #: Pa, Young's modulus; [1e5, 2e12] (gscad.materials.LIMITS)
+    G: float = 3.5e9  #: Pa, shear modulus; [1e5, 2e12]
+    density: float = 1850.0  #: kg/m³; [1e-3, 3e4]
+    strength: float = 400e6  #: Pa, characteristic strength; [1e4, 1e11]
+    gamma_long: float = 3.0  #: partial factor, permanent stresses; [1, 10]
+    gamma_short: float = 2.0  #: partial factor, short-term stresses; [1, 10]
     material: Material = field(init=False, repr=False, compare=False, metadata={"internal": True})
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -254,6 +258,8 @@ class MaterialConfig(_Section):
             return Material.gfrp()
         if self.name == "timber":
             return Material.timber()
+        for key in ("E", "G", "density", "strength", "gamma_long", "gamma_short"):
+            _in_range(f"material.{key}", getattr(self, key))
         try:
             return Material("custom", E=self.E, G=self.G, density=self.density, strength=self.strength,
                             gamma_long=self.gamma_long, gamma_short=self.gamma_short)
@@ -266,34 +272,34 @@ class FabricationConfig(_Section):
     _table: ClassVar[str] = "fabrication"
     _parse: ClassVar[dict] = {"bracing": BracingPattern.parse}
 
-    stock: float = 12.0  #: m, longest tube that can be bought/shipped
-    layer_offset: float = 0.068  #: m between the axes of the two tube layers
+    stock: float = 12.0  #: m, longest tube that can be bought/shipped; [0.1, 100] m
+    layer_offset: float = 0.068  #: m between the axes of the two tube layers; [0, 2] m
     #: a, b, both, quad-a, quad-b, quad-x, quad-alternate, quad-checker or none
     bracing: BracingPattern = BracingPattern.QUAD_ALTERNATE
     #: with a bracing pattern, also brace the cut cells along the support outline (members from the last grid
     #: nodes to the anchors); they are built (cutting list, drawings) and the structural model has them
     outline_bracing: bool = True
-    clearance: float = 0.25  #: m, least distance from a sleeve to a connector
+    clearance: float = 0.25  #: m, least distance from a sleeve to a connector; [0, 10] m
     ends: str = "normal"  #: layer tube ends at supports: "normal" (moved along the normal) or "cutting" (to the cut)
 
 
 @dataclass
 class SnowConfig(_Section):
-    sk: float = 0.45  #: kN/m², characteristic ground snow load
-    exposure: float = 1.0  #: Ce
-    thermal: float = 1.0  #: Ct
+    sk: float = 0.45  #: kN/m², characteristic ground snow load; [0, 50] kN/m²
+    exposure: float = 1.0  #: Ce, exposure coefficient (EN 1991-1-3 Table 5.1: 0.8 .. 1.2); [0.5, 2]
+    thermal: float = 1.0  #: Ct, thermal coefficient (EN 1991-1-3 5.2(8): 1.0, less for heated glass); [0.1, 1]
 
 
 @dataclass
 class WindConfig(_Section):
-    vb: float = 26.0  #: m/s, basic wind velocity
+    vb: float = 26.0  #: m/s, basic wind velocity; [1, 100] m/s
     terrain: str = "III"  #: terrain category 0, I, II, III or IV
 
 
 @dataclass
 class LoadsConfig(_Section):
-    cladding: float = 1.0  #: kg/m² of membrane or cladding carried by the grid
-    connector_mass: float = 1.16  #: kg per connector (scaffold swivel coupler)
+    cladding: float = 1.0  #: kg/m² of membrane or cladding carried by the grid; [0, 1000] kg/m²
+    connector_mass: float = 1.16  #: kg per connector (scaffold swivel coupler); [0, 100] kg
     snow: Union[SnowConfig, None] = field(default_factory=SnowConfig)
     wind: Union[WindConfig, None] = field(default_factory=WindConfig)
 
@@ -301,15 +307,18 @@ class LoadsConfig(_Section):
 @dataclass
 class AnalysisConfig(_Section):
     run: bool = True  #: erect the grid and check it under load
-    deflection_limit: float = 200.0  #: span / this (span: the largest plan distance between two supports)
-    buckling_min: float = 3.0  #: smallest acceptable critical load factor
-    deviation_limit: float = 100.0  #: span / this: largest distance of an erected node from the design surface
+    #: span / this (span: the largest plan distance between two supports); [1, 10000]
+    deflection_limit: float = 200.0
+    buckling_min: float = 3.0  #: smallest acceptable critical load factor; [1, 100]
+    #: span / this: largest distance of an erected node from the design surface; [1, 100000]
+    deviation_limit: float = 100.0
     buckling: bool = True  #: compute the linear buckling factor of every ULS combination
     snap: float = 0.2  #: cut end stubs shorter than this fraction of the pitch are dropped (anchor at the last crossing)
     supports: str = "pinned"  #: anchors "pinned" or "clamped"
-    subdivide: int = 1  #: finite elements per grid segment
+    subdivide: int = 1  #: finite elements per grid segment; [1, 100]
     prune: bool = True  #: drop the dangling parts (bar ends beyond their last crossing, corner knees, parts not held)
-    #: factors of the governing buckling combination solved geometrically nonlinearly (report only; [] = none)
+    #: factors of the governing buckling combination solved geometrically nonlinearly (report only; [] = none);
+    #: each in (0, 100]
     nonlinear_factors: list = field(default_factory=lambda: [1.0, 1.5])
 
 
@@ -491,14 +500,71 @@ def _positive(where: str, value: float) -> None:
         raise InputError(f"{where} = {value:g} must be > 0")
 
 
+#: Plausibility ranges of the physical keys: key -> (low, high, low excluded, unit, what the value means).
+#: A value outside (or NaN/inf) is refused with the key, the range and the meaning: such a value is a typo
+#: or a unit slip, and would otherwise run (or print 300-digit numbers) without making sense.
+RANGES: dict[str, tuple[float, float, bool, str, str]] = {
+    "domain.extend": (0.0, 1e4, True, "m", "the band added around the surface to make the domain, e.g. 2.0"),
+    "mesh.pitch": (1e-3, 100.0, False, "m", "the distance between connectors along a bar, e.g. 1.0; pitch must be > 0"),
+    "guides.angle_deg": (-360.0, 360.0, False, "degrees", "the direction of guide 0 from the u direction"),
+    "search.trials": (1, 1_000_000, False, "", "the number of guide pairs tried"),
+    "search.workers": (1, 1024, False, "", "the processes evaluating the trials (capped at the CPUs)"),
+    "material.E": (1e5, 2e12, False, "Pa", "Young's modulus in Pa: GFRP 2.5e10, steel 2.1e11"),
+    "material.G": (1e5, 2e12, False, "Pa", "the shear modulus in Pa: GFRP 3.5e9"),
+    "material.density": (1e-3, 3e4, False, "kg/m³", "GFRP 1850, steel 7850"),
+    "material.strength": (1e4, 1e11, False, "Pa", "the characteristic strength in Pa: GFRP 4e8"),
+    "material.gamma_long": (1.0, 10.0, False, "", "a partial (safety) factor >= 1, e.g. 3.0"),
+    "material.gamma_short": (1.0, 10.0, False, "", "a partial (safety) factor >= 1, e.g. 2.0"),
+    "fabrication.stock": (0.1, 100.0, False, "m", "the longest tube that can be bought or shipped, e.g. 12"),
+    "fabrication.layer_offset": (0.0, 2.0, False, "m", "the distance between the axes of the two layers, e.g. 0.068"),
+    "fabrication.clearance": (0.0, 10.0, False, "m", "the least distance from a sleeve to a connector, e.g. 0.25"),
+    "loads.cladding": (0.0, 1000.0, False, "kg/m²", "the mass of membrane or cladding per m², e.g. 1.0"),
+    "loads.connector_mass": (0.0, 100.0, False, "kg", "the mass of one connector, e.g. 1.16"),
+    "loads.snow.sk": (0.0, 50.0, False, "kN/m²", "the characteristic ground snow load in kN/m², e.g. 0.45"),
+    "loads.snow.exposure": (0.5, 2.0, False, "", "the exposure coefficient Ce (EN 1991-1-3: 0.8 .. 1.2)"),
+    "loads.snow.thermal": (0.1, 1.0, False, "", "the thermal coefficient Ct (EN 1991-1-3: 1.0, less for heated glass)"),
+    "loads.wind.vb": (1.0, 100.0, False, "m/s", "the basic wind velocity in m/s, e.g. 26"),
+    "analysis.deflection_limit": (1.0, 1e4, False, "", "the deflection limit is span / this, e.g. 200"),
+    "analysis.buckling_min": (1.0, 100.0, False, "", "the smallest acceptable critical load factor, e.g. 3"),
+    "analysis.deviation_limit": (1.0, 1e5, False, "", "the largest deviation is span / this, e.g. 100"),
+    "analysis.subdivide": (1, 100, False, "", "finite elements per grid segment"),
+}
+
+
+def _in_range(where: str, value: Any) -> None:
+    lo, hi, lo_open, unit, meaning = RANGES[where]
+    u = f" {unit}" if unit else ""
+    low = f"> {lo:g}" if lo_open else f">= {lo:g}"
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise InputError(f"{where} = {value!r}{u} must be a finite number in the range {low} and <= {hi:g}{u} "
+                         f"({meaning})")
+    if (value <= lo if lo_open else value < lo) or value > hi:
+        raise InputError(f"{where} = {value:.6g}{u} is outside the plausible range {low} and <= {hi:g}{u} "
+                         f"({meaning}): check the value and its unit")
+
+
+def _range_value(cfg: "DesignConfig", where: str) -> Any:
+    obj: Any = cfg
+    for part in where.split("."):
+        obj = getattr(obj, part)
+        if obj is None:
+            return None
+    return obj
+
+
 def _one_of(where: str, value: str, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
         raise InputError(f"{where} = {value!r} must be one of {', '.join(allowed)}")
 
 
 def _check_values(cfg: DesignConfig) -> None:
-    _positive("domain.extend", cfg.domain.extend)
-    _positive("mesh.pitch", cfg.mesh.pitch)
+    if cfg.mesh.pitch <= 0:
+        raise InputError(f"mesh.pitch = {cfg.mesh.pitch:g} must be > 0 (pitch: the distance in m between "
+                         "connectors along a bar, e.g. 1.0; plausible range 0.001 .. 100 m)")
+    for where in RANGES:
+        value = _range_value(cfg, where)
+        if value is not None:
+            _in_range(where, value)
     if not 0 < cfg.mesh.shear_limit_deg < 90:
         raise InputError(f"mesh.shear_limit_deg = {cfg.mesh.shear_limit_deg:g} must be between 0 and 90")
     _one_of("guides.mode", cfg.guides.mode, ("search", "given"))
@@ -538,7 +604,9 @@ def _check_values(cfg: DesignConfig) -> None:
     _positive("analysis.deflection_limit", cfg.analysis.deflection_limit)
     _positive("analysis.buckling_min", cfg.analysis.buckling_min)
     _positive("analysis.deviation_limit", cfg.analysis.deviation_limit)
-    if not all(isinstance(f, (int, float)) and not isinstance(f, bool) and f > 0 for f in cfg.analysis.nonlinear_factors):
-        raise InputError(f"analysis.nonlinear_factors = {cfg.analysis.nonlinear_factors!r} must be a list of numbers > 0")
+    if not all(isinstance(f, (int, float)) and not isinstance(f, bool) and math.isfinite(f) and 0 < f <= 100
+               for f in cfg.analysis.nonlinear_factors):
+        raise InputError(f"analysis.nonlinear_factors = {cfg.analysis.nonlinear_factors!r} must be a list of numbers in (0, 100] "
+                         "(load factors of the governing buckling combination)")
     if not 0 <= cfg.analysis.snap < 1:
         raise InputError(f"analysis.snap = {cfg.analysis.snap:g} must be in [0, 1) (a fraction of the pitch)")

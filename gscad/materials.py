@@ -27,6 +27,25 @@ def _positive(name: str, value: float, unit: str) -> float:
     return value
 
 
+#: Plausible ranges of the material and section values (outside them the value is a typo or a unit slip):
+#: E and G 1e5 Pa (soft foam) .. 2e12 Pa (above diamond, 1.05e12); density 1e-3 .. 3e4 kg/m³ (osmium:
+#: 22,590); strength 1e4 .. 1e11 Pa (above any fibre); partial factors 1 .. 10; tube diameter
+#: 1 mm .. 2 m, wall 0.01 mm .. the radius.
+LIMITS = {"E": (1e5, 2e12, "Pa"), "G": (1e5, 2e12, "Pa"), "density": (1e-3, 3e4, "kg/m³"),
+          "strength": (1e4, 1e11, "Pa"), "gamma": (1.0, 10.0, ""), "diameter": (1e-3, 2.0, "m"),
+          "thickness": (1e-5, 1.0, "m")}
+
+
+def _within(name: str, value: float, key: str, meaning: str) -> float:
+    """``value`` as a float, finite and inside LIMITS[key]; InputError naming the range otherwise."""
+    value = _positive(name, value, LIMITS[key][2])
+    lo, hi, unit = LIMITS[key]
+    if not lo <= value <= hi:
+        raise InputError(f"{name} {value:.6g} {unit} is outside the plausible range {lo:g} .. {hi:g} {unit} "
+                         f"({meaning}): check the value and its unit")
+    return value
+
+
 @dataclass(frozen=True)
 class Material:
     """A linear elastic bar material.
@@ -50,12 +69,17 @@ class Material:
     gamma_short: float = 2.0
 
     def __post_init__(self) -> None:
-        _positive("Young's modulus E", self.E, "Pa")
-        _positive("shear modulus G", self.G, "Pa")
-        _positive("density", self.density, "kg/m³")
-        _positive("strength", self.strength, "Pa")
-        _positive("partial factor gamma_long", self.gamma_long, "")
-        _positive("partial factor gamma_short", self.gamma_short, "")
+        for name, value, unit in (("Young's modulus E", self.E, "Pa"), ("shear modulus G", self.G, "Pa"),
+                                  ("density", self.density, "kg/m³"), ("strength", self.strength, "Pa"),
+                                  ("partial factor gamma_long", self.gamma_long, ""),
+                                  ("partial factor gamma_short", self.gamma_short, "")):
+            _positive(name, value, unit)  # every value a finite number > 0 first, then the plausible ranges
+        _within("Young's modulus E", self.E, "E", "E is in Pa: GFRP 2.5e10, steel 2.1e11")
+        _within("shear modulus G", self.G, "G", "G is in Pa: GFRP 3.5e9, steel 8.1e10")
+        _within("density", self.density, "density", "kg/m³: GFRP 1850, steel 7850")
+        _within("strength", self.strength, "strength", "characteristic strength in Pa: GFRP 4e8")
+        _within("partial factor gamma_long", self.gamma_long, "gamma", "a safety factor >= 1, e.g. 3.0")
+        _within("partial factor gamma_short", self.gamma_short, "gamma", "a safety factor >= 1, e.g. 2.0")
 
     @classmethod
     def gfrp(cls) -> "Material":
@@ -133,8 +157,8 @@ class Tube(Section):
     kind = "tube"
 
     def __post_init__(self) -> None:
-        _positive("tube diameter", self.diameter, "m")
-        _positive("tube wall thickness", self.thickness, "m")
+        _within("tube diameter", self.diameter, "diameter", "the outer diameter in m, e.g. 0.0417")
+        _within("tube wall thickness", self.thickness, "thickness", "the wall in m, e.g. 0.0035")
         if self.thickness > self.diameter / 2:
             raise InputError(
                 f"tube wall {self.thickness:g} m is thicker than the radius {self.diameter / 2:g} m: "

@@ -19,7 +19,12 @@ from gscad.errors import InputError, MeshingError
 if TYPE_CHECKING:  # pragma: no cover
     from gscad.compass.guides import HalfGuide
 
-__all__ = ["GuideDivision", "divide_halves", "check_pitch", "effective_tolerance"]
+__all__ = ["GuideDivision", "divide_halves", "check_pitch", "effective_tolerance", "estimate_counts",
+           "check_node_budget", "MAX_NODES"]
+
+#: Default bound on a compass grid's positions (ni x nj): about 0.5 GB of node arrays. Raise it with
+#: ``compass_mesh(..., max_nodes=N)``.
+MAX_NODES = 5_000_000
 
 log = logging.getLogger(__name__)
 
@@ -148,3 +153,34 @@ def divide_halves(surface, halves: Sequence[HalfGuide], pitch: float,
                                 _HALF_NAMES[h] if nh == 4 else f"half {h}", len(uvs[h]) - 1, t[m])
     return GuideDivision([np.array(u).reshape(-1, 2) for u in uvs], [np.array(x).reshape(-1, 3) for x in xyzs],
                          [np.array(t) for t in ts])
+
+
+def estimate_counts(surface, halves: Sequence[HalfGuide], pitch: float,
+                    max_steps: Sequence[int | None] | None = None, samples: int = 257) -> tuple[int, ...]:
+    """The number of compass steps each half guide can take, before dividing it: its arc length (a
+    ``samples``-point polyline on the surface) / pitch, at most ``max_steps``. A chord of w spans at least
+    w of arc, so the division takes at most this many steps (up to the polyline's shortfall)."""
+    w = float(pitch)
+    limits = [None] * len(halves) if max_steps is None else list(max_steps)
+    out = []
+    for h, lim in zip(halves, limits):
+        if h.t_end <= 0:
+            out.append(0)
+            continue
+        uv = np.asarray(h.uv(np.linspace(0.0, h.t_end, samples)), float)
+        uv = uv[np.all(np.isfinite(uv), axis=1)]
+        length = float(np.linalg.norm(np.diff(surface.evaluate(uv[:, 0], uv[:, 1]), axis=0), axis=1).sum()) \
+            if len(uv) > 1 else 0.0
+        n = length / w
+        if lim is not None:
+            n = min(n, float(lim))
+        out.append(int(min(n, 1e18)))
+    return tuple(out)
+
+
+def check_node_budget(positions: float, max_nodes: int, what: str) -> None:
+    """MeshingError when ``positions`` (estimated before any work) passes ``max_nodes``."""
+    if positions > max_nodes:
+        raise MeshingError(f"{what} would have about {positions:.3g} node positions, more than max_nodes = "
+                           f"{max_nodes:,}: use a larger pitch (or limit steps), or raise max_nodes "
+                           "(compass_mesh(..., max_nodes=N); about 100 bytes of memory per position)")

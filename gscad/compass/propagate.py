@@ -16,7 +16,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gscad.compass.grid import Grid, NodeStatus
-from gscad.compass.division import check_pitch, divide_halves, effective_tolerance
+from gscad.compass.division import (MAX_NODES, check_node_budget, check_pitch, divide_halves,
+                                   effective_tolerance, estimate_counts)
 from gscad.compass.guides import GuideCurves
 from gscad.errors import InputError, MeshingError
 
@@ -144,7 +145,7 @@ def _same_surface(a, b) -> bool:
 
 
 def compass_mesh(domain, guides: GuideCurves, pitch: float, *,
-                 locking_angle: float = DEFAULT_LOCKING_ANGLE, max_nodes: int = 5_000_000,
+                 locking_angle: float = DEFAULT_LOCKING_ANGLE, max_nodes: int = MAX_NODES,
                  steps: int | Sequence[int | None] | None = None, tol: float = 1e-12, max_iter: int = 16,
                  progress: bool | Callable[[int, int], Any] = False) -> Grid:
     """Compass (Chebyshev) net of pitch w on ``domain`` from ``guides``.
@@ -155,7 +156,8 @@ def compass_mesh(domain, guides: GuideCurves, pitch: float, *,
         pitch: w, m (> 0).
         locking_angle: largest shear |pi/2 - angle between the bars at a node|, rad; beyond it the node
             is left out (``LOCKED_SHEAR``).
-        max_nodes: bound on the grid's ni x nj (MeshingError beyond it).
+        max_nodes: bound on the grid's ni x nj (MeshingError beyond it), checked first on the count the
+            pitch implies (the guides' arc lengths / pitch, before any division), then on the grid.
         steps: at most this many compass steps on each half guide (an int, or four values for
             +i, -i, +j, -j; None = up to the surface boundary).
         tol: Newton tolerance on |S - A|² - w², relative to w².
@@ -181,6 +183,10 @@ def compass_mesh(domain, guides: GuideCurves, pitch: float, *,
         steps4 = [None if s is None else int(s) for s in steps]
         if len(steps4) != 4:
             raise InputError("steps must be one int or four values (+i, -i, +j, -j)")
+    est = estimate_counts(domain, guides.halves, w, steps4)
+    check_node_budget((est[0] + est[1] + 1.0) * (est[2] + est[3] + 1.0), max_nodes,
+                      f"a compass net of pitch {w:g} m on guides {sum(est[:2]) * w:.4g} m and "
+                      f"{sum(est[2:]) * w:.4g} m long")
     div = divide_halves(domain, guides.halves, w, steps4)
     counts = div.counts
     if sum(counts) == 0:

@@ -81,7 +81,7 @@ from gscad.compass.propagate import DEFAULT_LOCKING_ANGLE, compass_mesh
 from gscad.errors import GscadError, InputError
 
 __all__ = ["SearchSpace", "SearchResult", "search_guides", "evaluate_guides", "exact_guides", "OBJECTIVES",
-           "KINDS", "TABLE_COLUMNS"]
+           "KINDS", "TABLE_COLUMNS", "worker_count", "FORCE_WORKERS_ENV"]
 
 log = logging.getLogger(__name__)
 
@@ -270,6 +270,30 @@ def _decode(space: SearchSpace, free: list[str], fixed: dict, x: np.ndarray) -> 
             kind)
 
 
+#: Set this environment variable to 1 to start more worker processes than the machine has CPUs.
+FORCE_WORKERS_ENV = "GSCAD_FORCE_WORKERS"
+
+
+def worker_count(max_workers: int | None) -> int:
+    """The worker processes a search starts: ``max_workers`` (default os.cpu_count()), capped at
+    os.cpu_count() with a warning (more processes than CPUs only add memory: each holds the domain),
+    unless the environment variable GSCAD_FORCE_WORKERS is 1."""
+    cpus = os.cpu_count() or 1
+    if max_workers is None:
+        return cpus
+    try:
+        nw = int(max_workers)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"max_workers {max_workers!r} must be a whole number >= 1") from exc
+    if nw < 1:
+        raise InputError(f"max_workers {nw} must be >= 1 (1 = evaluate in this process)")
+    if nw > cpus and os.environ.get(FORCE_WORKERS_ENV, "").strip().lower() not in ("1", "true", "yes"):
+        warnings.warn(f"{nw} workers asked for, but this machine has {cpus} CPUs: starting {cpus} (set "
+                      f"{FORCE_WORKERS_ENV}=1 to start {nw})", stacklevel=3)
+        nw = cpus
+    return nw
+
+
 def search_guides(domain, target, pitch: float, section, material, *, space: SearchSpace | None = None,
                   coverage_min: float = 0.999, locking_angle: float = DEFAULT_LOCKING_ANGLE,
                   objective: str | Mapping[str, float] = "max_utilisation", trials: int = 200,
@@ -298,8 +322,9 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
         seed: seed of the Halton scan and of differential evolution; the same seed gives the same
             table whatever the executor.
         executor: any ``concurrent.futures.Executor`` (e.g. dask's ``Client.get_executor()``); None =
-            a ProcessPoolExecutor with ``max_workers`` (default os.cpu_count()), or in-process
-            evaluation when max_workers == 1.
+            a ProcessPoolExecutor with ``max_workers`` (default os.cpu_count(); capped at it with a
+            warning unless GSCAD_FORCE_WORKERS=1, see :func:`worker_count`), or in-process
+            evaluation when max_workers == 1 (or the machine has one CPU).
         samples: about how many area-weighted target samples measure the coverage (midpoints of a uv
             grid, computed once per search); 4000 resolves it to about 0.03 % of the target's area.
         scan_fraction: share of the budget spent on the quasi-random scan before the refinement.
@@ -318,6 +343,7 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
     from scipy.optimize import differential_evolution
     from scipy.stats import qmc
 
+    from gscad.compass.division import MAX_NODES, check_node_budget
     from gscad.compass.guides import check_pitch
 
     t_start = time.monotonic()
@@ -325,6 +351,10 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
     if not isinstance(space, SearchSpace):
         raise InputError("space must be a SearchSpace")
     w = check_pitch(pitch, domain)
+    # before any guide is built: a net of pitch w covering the domain has about area / w² positions
+    # (a cell is w² sin(angle) <= w²), the bound every trial's compass_mesh would refuse
+    check_node_budget(domain.area() / (w * w), MAX_NODES,
+                      f"a compass net of pitch {w:g} m on the domain (area {domain.area():.4g} m²)")
     if not 0 < float(coverage_min) <= 1:
         raise InputError(f"coverage_min {coverage_min} must be in (0, 1], e.g. 0.999")
     if not 0 < float(locking_angle) <= math.pi / 2:
@@ -372,7 +402,7 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
     token = uuid.uuid4().hex
     owned = None
     if executor is None:
-        nw = (os.cpu_count() or 1) if max_workers is None else int(max_workers)
+        nw = worker_count(max_workers)
         if nw > 1:
             owned = ProcessPoolExecutor(max_workers=nw, initializer=_worker_init, initargs=(token, payload))
     progress_bar = _Progress(trials, progress)

@@ -275,6 +275,9 @@ def check_stock(stock: float, clearance: float, pitch: float) -> tuple[float, fl
     clearance = float(clearance)
     if not math.isfinite(clearance) or clearance < 0:
         raise InputError(f"clearance {clearance!r} m must be a finite number >= 0")
+    pitch = float(pitch)
+    if not math.isfinite(pitch) or pitch <= 0:
+        raise InputError(f"pitch {pitch:g} m: pitch must be > 0 (the distance between connectors along a bar)")
     if stock < pitch:
         raise InputError(f"stock length {stock:g} m is shorter than the pitch {pitch:g} m: a piece could not "
                          "span two connectors; give a longer stock length")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import TYPE_CHECKING, Optional
 
 from gscad.config import DesignConfig
@@ -90,7 +91,12 @@ def _finish(cfg: DesignConfig, dom: DomainResult, search: Optional["SearchResult
             grid: "Grid", metrics: dict) -> MeshResult:
     from gscad.compass import report
 
-    return MeshResult(search, guides, grid, metrics, grid.trim(dom.cut),
+    trimmed = grid.trim(dom.cut)
+    if len(trimmed.supports) == 0:
+        warnings.warn(f"the trimmed net has no supports: no bar of the {grid.shape[0]} x {grid.shape[1]} grid "
+                      f"reaches the cutting outline ({dom.spec}), so nothing holds it; move the cut "
+                      "(domain.cut / --cut) into the net, or enlarge domain.extend", stacklevel=3)
+    return MeshResult(search, guides, grid, metrics, trimmed,
                       report(grid, section=cfg.tube, material=cfg.material.material))
 
 

@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from gscad.surfaces.surface import Surface
 
-__all__ = ["CurvatureReport", "curvature_report", "parse_samples"]
+__all__ = ["CurvatureReport", "curvature_report", "parse_samples", "MAX_SAMPLES"]
 
 _SUB = 8  # strips per grid cell for the violated-area integral
 # |Su x Sv| below this fraction of its maximum: singular point (sphere pole), curvature undefined. Near
@@ -32,8 +32,14 @@ _DEGENERATE = 1e-4
 _REFINE_DENSITY = 1e-2  # the worst-point search ignores points below this fraction (noise ~1e-12 there)
 
 
-def parse_samples(samples: Any, name: str = "samples", minimum: int = 2) -> tuple[int, int]:
-    """``n`` or ``(nu, nv)`` → (nu, nv) ints >= ``minimum``; InputError otherwise."""
+#: Largest sample count of a curvature map in each direction (2,000 x 2,000 = 4 million points, about
+#: 2 GB of working arrays); beyond it the map is refused before any allocation.
+MAX_SAMPLES = 2000
+
+
+def parse_samples(samples: Any, name: str = "samples", minimum: int = 2,
+                  maximum: int = MAX_SAMPLES) -> tuple[int, int]:
+    """``n`` or ``(nu, nv)`` → (nu, nv) ints in [``minimum``, ``maximum``]; InputError otherwise."""
     try:
         pair = (samples, samples) if np.ndim(samples) == 0 else tuple(samples)
     except TypeError as exc:
@@ -50,6 +56,11 @@ def parse_samples(samples: Any, name: str = "samples", minimum: int = 2) -> tupl
             raise InputError(f"{name} {samples!r} must be whole numbers of samples")
         if int(x) < minimum:
             raise InputError(f"{name} {samples!r}: give at least {minimum} samples in each direction")
+        if int(x) > maximum:
+            raise InputError(f"{name} {samples!r}: at most {maximum} samples in each direction ({maximum} x "
+                             f"{maximum} = {maximum * maximum:,} points; {int(x)} x {int(x)} would take "
+                             f"{8 * int(x) ** 2 / 2 ** 30:.3g} GiB for each array of the map): give fewer "
+                             "samples, e.g. 200")
         out.append(int(x))
     return out[0], out[1]
 
@@ -351,7 +362,7 @@ def curvature_report(
         section: the bar section (its ``v_n`` is the outer-fibre distance of normal bending).
         material: the bar material (E and the allowable stress for ``term``).
         samples: ``(nu, nv)`` grid points (or one int for both), uniform in the parameters, bounds
-            included; at least 2 each.
+            included; at least 2 and at most MAX_SAMPLES (2,000) each.
         term: "long" (permanent erection stress, default) or "short".
         refine: polish the worst point between samples with a local maximisation of the curvature.
         boundary: the trim to check inside (a :class:`~gscad.surfaces.FaceBoundary`): samples outside

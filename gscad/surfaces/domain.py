@@ -29,7 +29,7 @@ from gscad.surfaces.cutting import (CuttingSurface, Plane, SurfaceCut, _area, _c
 from gscad.surfaces.boundary import FaceBoundary
 from gscad.surfaces.surface import Surface
 
-__all__ = ["extend", "cut", "Cut", "Plane", "SurfaceCut", "CuttingSurface", "SIDES"]
+__all__ = ["extend", "cut", "Cut", "Plane", "SurfaceCut", "CuttingSurface", "SIDES", "EXTEND_FACTOR", "MAX_EXTEND"]
 
 SIDES = ("umin", "umax", "vmin", "vmax")
 
@@ -73,6 +73,12 @@ def _boundary_problems(surface: Surface) -> dict[str, str]:
     return out
 
 
+#: Largest extension distance accepted by :func:`extend`: this many times the surface's size (the diagonal
+#: of its poles' box), and never more than MAX_EXTEND m.
+EXTEND_FACTOR = 10.0
+MAX_EXTEND = 10_000.0
+
+
 def extend(surface: Surface, distance: float, sides: str | Iterable[str] = SIDES, *,
            on_closed: str = "raise") -> Surface:
     """The domain surface: ``surface`` extended by ``distance`` beyond the chosen edges.
@@ -88,7 +94,8 @@ def extend(surface: Surface, distance: float, sides: str | Iterable[str] = SIDES
 
     Args:
         surface: the design surface (gsSrf before trimming).
-        distance: extension length, m, > 0.
+        distance: extension length, m, > 0 and at most min(EXTEND_FACTOR x surface.size, MAX_EXTEND)
+            (10 x the surface's size, 10 km).
         sides: the edges to extend, a subset of ("umin", "umax", "vmin", "vmax") (default all).
         on_closed: what to do with a side that cannot be extended, i.e. a closed (periodic)
             direction, whose two edges coincide, or an edge collapsed to a pole: "raise"
@@ -98,7 +105,7 @@ def extend(surface: Surface, distance: float, sides: str | Iterable[str] = SIDES
         The extended Surface (non-periodic B-spline; rational if ``surface`` is).
 
     Raises:
-        InputError: distance <= 0, unknown sides, or a closed/collapsed side with on_closed="raise".
+        InputError: distance <= 0 or beyond the limit above, unknown sides, or a closed/collapsed side with on_closed="raise".
         GeometryError: OpenCascade could not extend the face.
     """
     if not isinstance(surface, Surface):
@@ -110,6 +117,12 @@ def extend(surface: Surface, distance: float, sides: str | Iterable[str] = SIDES
     if not np.isfinite(d) or d <= 0:
         raise InputError(f"extension distance {distance} m must be > 0 (and finite): "
                          "give the width of the band to add around the surface, e.g. 2.0")
+    limit = min(MAX_EXTEND, EXTEND_FACTOR * surface.size)
+    if d > limit:
+        raise InputError(f"extension distance {d:.6g} m is more than {limit:.6g} m, the largest extension "
+                         f"accepted ({EXTEND_FACTOR:g} x the surface's size {surface.size:.4g} m, and at most "
+                         f"{MAX_EXTEND:g} m): a domain that large is a unit slip or a typo, and its B-spline "
+                         "overflows; give a band of a few metres, e.g. 2.0")
     names = _parse_sides(sides)
     if on_closed not in ("raise", "skip"):
         raise InputError(f"on_closed={on_closed!r} must be 'raise' or 'skip'")
