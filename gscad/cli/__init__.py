@@ -69,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
             show()
             return exc.exit_code
         raise
+    if rc == 130:  # typer turns a KeyboardInterrupt (Ctrl-C) into a silent exit code 130
+        typer.echo("gscad: interrupted", err=True)
     return rc if isinstance(rc, int) else 0
 
 

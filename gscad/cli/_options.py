@@ -16,7 +16,19 @@ import typer
 from gscad.config import DesignConfig
 from gscad.errors import InputError
 
-__all__ = ["DEFAULTS", "CONFIG_OPTION", "default", "load_config", "apply", "pairs", "floats", "face_and_units"]
+__all__ = ["DEFAULTS", "CONFIG_OPTION", "default", "load_config", "apply", "pairs", "floats", "face_and_units",
+           "Stopped"]
+
+
+class Stopped(Exception):
+    """Ctrl-C stopped a command after it wrote what it had found (``gscad.errors.Interrupted``): exit code
+    130 and the message on stderr. Not a KeyboardInterrupt, which typer would turn into a silent 130;
+    ``gscad.cli.main`` treats it like a usage error (``show()`` then ``exit_code``)."""
+
+    exit_code = 130
+
+    def show(self) -> None:
+        typer.echo(f"gscad: {self}", err=True)
 
 #: the design file's defaults: the defaults of every option
 DEFAULTS = DesignConfig()

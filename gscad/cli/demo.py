@@ -17,10 +17,15 @@ def _figure(value: float, unit: str) -> str:
 
 def _run(design, out: Path, quiet: bool, option: str = "--out") -> None:
     from gscad._files import check_writable_dir
+    from gscad.cli._options import Stopped
+    from gscad.errors import Interrupted
 
     check_writable_dir(out, option)  # before any computation
     design.progress = not quiet and sys.stderr.isatty()
-    design.run(out)
+    try:
+        design.run(out)
+    except Interrupted as exc:  # Ctrl-C in the guide search: what was written is in the message; exit 130
+        raise Stopped(str(exc)) from None
     if quiet:
         return
     s = design.summary()

@@ -169,12 +169,12 @@ def register(app: typer.Typer) -> None:
         for p in written:
             typer.echo(f"wrote: {p}")
         if res.interrupted:  # Ctrl-C: the best so far is written above; gscad exits with 130
-            from gscad.errors import Interrupted
+            from gscad.cli._options import Stopped
 
             what = (f"best so far written to {out} ({res.n_feasible} feasible; trial table {csv_path})"
                     if res.n_feasible and res.grid is not None
                     else f"no feasible trial yet; trial table written to {csv_path}")
-            raise Interrupted(f"interrupted after {res.nfev} trials; {what}", res)
+            raise Stopped(f"interrupted after {res.nfev} trials; {what}")
         if not res.success:  # the files above are written all the same (the best trial found)
             from gscad.errors import MeshingError
 
