@@ -11,7 +11,6 @@ s supports).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -489,6 +488,7 @@ class StructuralModel:
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict:
         return {
+            "format": "gscad.structural_model/1",
             "type": "StructuralModel",
             "nodes": self.nodes.tolist(),
             "members": [mb.tolist() for mb in self.members],
@@ -511,7 +511,13 @@ class StructuralModel:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "StructuralModel":
+    def from_dict(cls, data: dict, *, where: str = "") -> "StructuralModel":
+        """From ``to_dict()`` output, validated against ``gscad._schema.STRUCTURAL_MODEL`` (InputError naming
+        ``where``, the file, and the field; dicts written before the ``format`` key load too)."""
+        from gscad import _schema
+
+        where = where or "structural model"
+        _schema.check(data, _schema.STRUCTURAL_MODEL, where)
         try:
             tang = np.array([[np.nan if c is None else c for c in row] for row in data["support_tangents"]],
                             dtype=float).reshape(-1, 3)
@@ -531,8 +537,10 @@ class StructuralModel:
                 panels=np.array(data.get("panels", []), dtype=np.int64).reshape(-1, 4),
                 names=data.get("names"),
             )
-        except (KeyError, TypeError) as exc:
-            raise InputError(f"not a StructuralModel dictionary (missing or bad field: {exc})") from None
+        except InputError as exc:
+            raise _schema.fail(where, str(exc)) from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise _schema.fail(where, f"not a StructuralModel ({type(exc).__name__}: {exc})") from None
 
     def save(self, path: str | Path) -> Path:
         """Write the model as JSON (atomically)."""
@@ -540,4 +548,8 @@ class StructuralModel:
 
     @classmethod
     def load(cls, path: str | Path) -> "StructuralModel":
-        return cls.from_dict(json.loads(Path(path).read_text()))
+        """Read a model written by ``save`` (InputError naming the file and the field if it is not one)."""
+        from gscad import _schema
+
+        data, where = _schema.read(path)
+        return cls.from_dict(data, where=where)

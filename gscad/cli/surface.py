@@ -265,7 +265,7 @@ def load_surface(file: str, face: int | str | None = None, units: str | None = N
         if not isinstance(data, dict):
             raise InputError(f"{path} must hold a JSON object written by Surface.to_dict()")
         try:
-            return Surface.from_dict(data)
+            return Surface.from_dict(data, where=str(path))  # validated: gscad._schema.SURFACE_FILE
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InputError):
                 raise

@@ -11,13 +11,13 @@ node.
 from __future__ import annotations
 
 import enum
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from gscad import _schema
 from gscad._files import write_json
 from gscad.errors import InputError
 from gscad.units import Unit, unit_scale
@@ -66,25 +66,17 @@ def _from_nan_list(data: Any, shape_tail: tuple[int, ...] = ()) -> np.ndarray:
 
 
 def read_json(path: str | Path, fmt: str) -> dict:
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc}") from exc
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path} is not valid JSON ({exc})") from exc
-    if not isinstance(data, dict) or data.get("format") != fmt:
-        found = data.get("format") if isinstance(data, dict) else None
-        raise InputError(f"{path} is not a {fmt} file (format {found!r})")
-    return data
+    """The decoded JSON object of ``path`` (InputError naming the file on any read or decoding failure);
+    ``fmt`` is the format the caller expects, checked by its schema (gscad._schema)."""
+    return _schema.read(path)[0]
 
 
-def _surface_from_dict(data: dict | None):
+def _surface_from_dict(data: dict | None, where: str = ""):
     if data is None:
         return None
     from gscad.surfaces.surface import Surface
 
-    return Surface.from_dict(data)
+    return Surface.from_dict(data, where=where, field="surface")
 
 
 def _cutting_to_dict(cutting: Any) -> dict | None:
@@ -110,6 +102,23 @@ def _cutting_from_dict(data: dict | None) -> Any:
         return cutting_from_dict(data)
     except Exception:  # noqa: BLE001 - an unknown kind stays a plain dict
         return data
+
+
+def _check_grid_fields(f: dict, where: str, prefix: str = "") -> None:
+    """The checks of a grid the schema cannot state: the origin inside the grid, and nodes/uv finite at
+    every valid node (status <= GUIDE; a removed node's coordinates are null and ignored)."""
+    ni, nj = (int(n) for n in f["shape"])
+    i0, j0 = (int(n) for n in f["origin"])
+    if not (i0 < ni and j0 < nj):
+        raise _schema.fail(where, f"field '{prefix}origin' {[i0, j0]} must be inside the grid's shape {[ni, nj]}")
+    valid = f["status"] <= VALID_MAX
+    for name in ("nodes", "uv"):
+        bad = valid & ~np.isfinite(f[name]).all(axis=-1)
+        if bad.any():
+            i, j = (int(x) for x in np.argwhere(bad)[0])
+            raise _schema.fail(where, f"field '{prefix}{name}' must be finite numbers at node ({i}, {j}): its "
+                                      f"status {int(f['status'][i, j])} says the node exists (null only where the "
+                                      f"status is > {VALID_MAX})")
 
 
 # ---------------------------------------------------------------------------------------------- bars
@@ -295,27 +304,22 @@ class Grid:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Grid":
-        if data.get("format", FORMAT) != FORMAT:
-            raise InputError(f"not a grid dict (format {data.get('format')!r})")
-        ni, nj = data["shape"]
-        surface = _surface_from_dict(data.get("surface"))
+    def from_dict(cls, data: dict, *, where: str = "") -> "Grid":
+        """From ``to_dict()`` output, validated against ``gscad._schema.GRID`` (InputError naming ``where``,
+        the file, and the field). Nodes and uv may be null (NaN) only where the status says there is no
+        node (a code > GUIDE)."""
+        where = where or "grid"
+        f = _schema.check(data, _schema.GRID, where)
+        _check_grid_fields(f, where)
+        surface = _surface_from_dict(data.get("surface"), where)
         guides = None
         if data.get("guides") is not None and surface is not None:
             from gscad.compass.guides import GuideCurves
 
-            guides = GuideCurves.from_dict(data["guides"], surface)
-        return cls(
-            nodes=_from_nan_list(data["nodes"]).reshape(ni, nj, 3),
-            uv=_from_nan_list(data["uv"]).reshape(ni, nj, 2),
-            status=np.array(data["status"], dtype=np.int8).reshape(ni, nj),
-            origin=tuple(data["origin"]),
-            pitch=float(data["pitch"]),
-            surface=surface,
-            guides=guides,
-            locking_angle=data.get("locking_angle"),
-            info=dict(data.get("info") or {}),
-        )
+            guides = _schema.built(where, "guides", lambda: GuideCurves.from_dict(data["guides"], surface))
+        return cls(nodes=f["nodes"], uv=f["uv"], status=f["status"], origin=tuple(f["origin"]),
+                   pitch=float(f["pitch"]), surface=surface, guides=guides,
+                   locking_angle=data.get("locking_angle"), info=dict(data.get("info") or {}))
 
     def save_json(self, path: str | Path) -> Path:
         """Write the grid as JSON, atomically. Returns the path."""
@@ -323,7 +327,9 @@ class Grid:
 
     @classmethod
     def load_json(cls, path: str | Path) -> "Grid":
-        return cls.from_dict(read_json(path, FORMAT))
+        """Read a grid written by ``save_json`` (InputError naming the file and the field if it is not one)."""
+        data, where = _schema.read(path)
+        return cls.from_dict(data, where=where)
 
     def to_build123d(self, kind: Literal["spline", "polyline"] = "spline", unit: Unit = "mm"):
         """The bars as a build123d Compound of named edges (labels ``bar_i012_003``) for ocp_vscode.
@@ -441,26 +447,37 @@ class TrimmedGrid:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "TrimmedGrid":
-        if data.get("format", TRIMMED_FORMAT) != TRIMMED_FORMAT:
-            raise InputError(f"not a trimmed-grid dict (format {data.get('format')!r})")
-        grid = Grid.from_dict(data["grid"])
-        status = np.array(data["status"], dtype=np.int8).reshape(grid.shape)
+    def from_dict(cls, data: dict, *, where: str = "") -> "TrimmedGrid":
+        """From ``to_dict()`` output, validated against ``gscad._schema.TRIMMED_GRID`` (InputError naming
+        ``where``, the file, and the field): every bar point and support finite, indices in range."""
+        where = where or "trimmed grid"
+        f = _schema.check(data, _schema.TRIMMED_GRID, where)
+        _check_grid_fields(f["grid"], where, "grid.")
+        ni, nj = (int(n) for n in f["grid"]["shape"])
+        for k, b in enumerate(f["bars"]):
+            idx = b["nodes"]
+            if len(idx) and (idx[:, 0].max() >= ni or idx[:, 1].max() >= nj):
+                raise _schema.fail(where, f"field 'bars[{k}].nodes' must be grid indices below ({ni}, {nj}), "
+                                          f"got {idx.max(axis=0).tolist()}")
+        grid = Grid.from_dict(data["grid"], where=where)
+        status = f["status"].astype(np.int8)
         nodes = grid.nodes.copy()
         nodes[status > VALID_MAX] = np.nan
+        bars = [TrimmedBar(int(b["family"]), int(b["index"]), b["nodes"], b["points"], b["uv"], b["start_kind"],
+                           b["end_kind"], float(b["start_extra"]), float(b["end_extra"])) for b in f["bars"]]
         return cls(grid=grid, cutting=_cutting_from_dict(data.get("cutting")), nodes=nodes, status=status,
-                   bars=[TrimmedBar.from_dict(b) for b in data["bars"]],
-                   supports=np.array(data["supports"], dtype=float).reshape(-1, 3),
-                   support_uv=np.array(data["support_uv"], dtype=float).reshape(-1, 2),
-                   support_bar=np.array(data["support_bar"], dtype=int),
-                   support_end=np.array(data["support_end"], dtype=int))
+                   bars=bars, supports=f["supports"], support_uv=f["support_uv"], support_bar=f["support_bar"],
+                   support_end=f["support_end"])
 
     def save_json(self, path: str | Path) -> Path:
         return write_json(path, self.to_dict())
 
     @classmethod
     def load_json(cls, path: str | Path) -> "TrimmedGrid":
-        return cls.from_dict(read_json(path, TRIMMED_FORMAT))
+        """Read a trimmed grid written by ``save_json`` (InputError naming the file and the field if it is
+        not one: gscad fabricate and gscad analyse read their grid.json here)."""
+        data, where = _schema.read(path)
+        return cls.from_dict(data, where=where)
 
     def to_build123d(self, kind: Literal["spline", "polyline"] = "polyline", unit: Unit = "mm"):
         """Bars as named edges/wires (families as sub-compounds) plus the support points as vertices.

@@ -169,7 +169,12 @@ class Bracing:
                 "pattern": self.pattern, "offset": self.offset, "shape": list(self.shape), "info": self.info}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Bracing":
+    def from_dict(cls, d: dict, *, where: str = "") -> "Bracing":
+        """From ``to_dict()`` output, validated against ``gscad._schema.BRACING`` (InputError naming
+        ``where``, the file, and the field)."""
+        from gscad import _schema
+
+        _schema.check(d, _schema.BRACING, where or "bracing")
         return cls([BraceMember.from_dict(m) for m in d["members"]], d["pattern"], float(d["offset"]),
                    tuple(d["shape"]), dict(d.get("info") or {}))
 

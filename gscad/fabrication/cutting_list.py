@@ -253,11 +253,17 @@ class CuttingList:
                 "totals": self.totals(), "bars": [b.to_dict() for b in self.bars], "info": self.info}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "CuttingList":
-        if d.get("format") != "gscad.cutting_list/1":
-            raise InputError(f"not a cutting list (format {d.get('format')!r})")
+    def from_dict(cls, d: dict, *, where: str = "") -> "CuttingList":
+        """From ``to_dict()`` output, validated against ``gscad._schema.CUTTING_LIST`` (InputError naming
+        ``where``, the file, and the field)."""
+        from gscad import _schema
+
+        where = where or "cutting list"
+        _schema.check(d, _schema.CUTTING_LIST, where)
+        section = _schema.built(where, "section", lambda: section_from_dict(d["section"]))
+        material = _schema.built(where, "material", lambda: Material.from_dict(d["material"]))
         return cls([CutBar.from_dict(b) for b in d["bars"]], float(d["stock"]), float(d["clearance"]),
-                   float(d["layer_offset"]), section_from_dict(d["section"]), Material.from_dict(d["material"]),
+                   float(d["layer_offset"]), section, material,
                    float(d["connector_mass"]), d["kind"], dict(d.get("info") or {}))
 
     def save_json(self, path: str | Path) -> Path:

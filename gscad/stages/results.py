@@ -5,7 +5,6 @@ Each is a plain dataclass of the objects the stage made; nothing in them is comp
 
 from __future__ import annotations
 
-import json
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -119,12 +118,15 @@ class FabricationResult:
         if not path.is_file():
             raise InputError(f"{folder} is not a fabrication folder (no cutting_list.json): give the folder "
                              "written by 'gscad fabricate' or the fabrication/ folder of 'gscad run'")
-        try:
-            cl = CuttingList.from_dict(json.loads(path.read_text(encoding="utf-8")))
-            br_path = folder / "bracing.json"
-            bracing = Bracing.from_dict(json.loads(br_path.read_text(encoding="utf-8"))) if br_path.is_file() else None
-        except (ValueError, KeyError, TypeError) as exc:
-            raise InputError(f"fabrication folder {folder}: unreadable file ({exc})") from exc
+        from gscad import _schema
+
+        data, where = _schema.read(path)
+        cl = CuttingList.from_dict(data, where=where)
+        br_path = folder / "bracing.json"
+        bracing = None
+        if br_path.is_file():
+            data, where = _schema.read(br_path)
+            bracing = Bracing.from_dict(data, where=where)
         return cls(None, bracing, float(cl.connector_mass), float(cl.layer_offset), cl.section, cl.material, folder)
 
     def check_against(self, section: Section, material: Material, snap: float) -> None:

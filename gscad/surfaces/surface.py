@@ -471,14 +471,29 @@ class Surface:
             "vknots": self._vknots.tolist(),
             "poles": self._poles.tolist(),
             "weights": None if self._weights is None else self._weights.tolist(),
+            "version": 1,
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> "Surface":
-        if data.get("type") != "bspline_surface":
-            raise InputError("a surface dict must have type 'bspline_surface'")
-        p, q = data["degrees"]
-        return cls.from_poles(data["poles"], data.get("weights"), data["uknots"], data["vknots"], p, q)
+    def from_dict(cls, data: dict, *, where: str = "", field: str = "") -> "Surface":
+        """From ``to_dict()`` output, validated against ``gscad._schema.SURFACE_FILE`` (every number finite;
+        dicts written before the ``version`` key load too). ``where`` (a file name) and ``field`` (the key
+        holding the surface in that file) start the InputError's message."""
+        from gscad import _schema
+
+        where = where or "surface"
+        if field:
+            if not isinstance(data, dict):
+                raise _schema.fail(where, f"field '{field}' must be a surface object, got {type(data).__name__}")
+            f = _schema.check({field: data}, _schema.Schema("surface", {field: _schema.F(
+                "object", schema=_schema.SURFACE_FILE)}), where)[field]
+        else:
+            f = _schema.check(data, _schema.SURFACE_FILE, where)
+        p, q = (int(d) for d in f["degrees"])
+        try:
+            return cls.from_poles(f["poles"], f.get("weights"), f["uknots"], f["vknots"], p, q)
+        except InputError as exc:
+            raise _schema.fail(where, f"field '{field or 'poles'}' is not a valid B-spline surface ({exc})") from None
 
     def __repr__(self) -> str:
         nu, nv = self._poles.shape[:2]
