@@ -256,20 +256,10 @@ def load_surface(file: str, face: int | str | None = None, units: str | None = N
     if path.suffix.lower() == ".json":
         if not path.is_file():
             raise InputError(f"surface file {path} does not exist")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputError(
-                f"{path} is not a JSON surface ({exc}); write one with Surface.to_dict()"
-            ) from exc
-        if not isinstance(data, dict):
-            raise InputError(f"{path} must hold a JSON object written by Surface.to_dict()")
-        try:
-            return Surface.from_dict(data, where=str(path))  # validated: gscad._schema.SURFACE_FILE
-        except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, InputError):
-                raise
-            raise InputError(f"{path} is not a surface written by Surface.to_dict() ({exc!r})") from exc
+        from gscad import _schema
+
+        data, where = _schema.read(path)  # bad UTF-8, truncated JSON: InputError naming the file
+        return Surface.from_dict(data, where=where)  # validated against gscad._schema.SURFACE_FILE
     if isinstance(face, str) and face.strip().lstrip("-").isdigit():
         face = int(face)
     return read_surface(path, face=face, units=units)
