@@ -11,7 +11,7 @@ import pytest
 from OCP.Geom import Geom_SphericalSurface
 from OCP.gp import gp_Ax3, gp_Dir, gp_Pnt
 
-from gscad.errors import InputError, MissingExtraError
+from gscad.errors import ExportError, InputError, MissingExtraError
 from gscad.surfaces import Surface
 from gscad.surfaces import io as sio
 from gscad.surfaces.builders import from_poles
@@ -124,7 +124,7 @@ def test_write_is_quiet_and_atomic(tmp_path, patch, capfd, monkeypatch):
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(sio.STEPCAFControl_Writer, "Write", broken)
-    with pytest.raises(RuntimeError):
+    with pytest.raises(ExportError, match="quiet.step: disk full"):  # the writer's failure, typed (issue 16)
         sio.write_surface(patch, path)
     assert path.read_bytes() == before  # the old file is untouched
     assert sorted(p.name for p in path.parent.iterdir()) == ["quiet.step"]  # no temporary left behind
