@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from gscad.errors import InputError
+from gscad.errors import GscadError, InputError
 
 __all__ = ["F", "Schema", "load", "read", "check", "parse", "fail", "built"]
 
@@ -173,6 +173,18 @@ def _bounds(where: str, name: str, a: Any, f: F, scope: dict) -> None:
         raise fail(where, f"field '{name}' values must be among {list(f.choices)}, got {extra[0]:g}")
 
 
+def _finite_tree(where: str, name: str, value: Any) -> None:
+    """Refuse a NaN or infinite number anywhere inside a free-form object or list."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise fail(where, f"field '{name}' must be a finite number, got {value}")
+    if isinstance(value, dict):
+        for key, v in value.items():
+            _finite_tree(where, f"{name}.{key}", v)
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            _finite_tree(where, f"{name}[{i}]", v)
+
+
 def _value(where: str, name: str, value: Any, f: F, scope: dict) -> Any:
     if value is None:
         if f.nullable:
@@ -204,6 +216,7 @@ def _value(where: str, name: str, value: Any, f: F, scope: dict) -> Any:
     if k in ("dict", "record"):
         if not isinstance(value, dict):
             raise fail(where, f"field '{name}' must be an object, got {type(value).__name__}")
+        _finite_tree(where, name, value)  # gscad writes no NaN/inf (JSON has none): one in a free object is damage
         if k == "record":
             for key, v in value.items():
                 if not (isinstance(v, str) or (_number(v) and math.isfinite(v))):
@@ -339,6 +352,10 @@ SURFACE = Schema("surface (Surface.to_dict)", {
 SURFACE_FILE = Schema(SURFACE.name, {**SURFACE.fields, "type": F("str", choices=("bspline_surface",))},
                       tag=SURFACE.tag)
 
+GUIDES = Schema("guide curves (GuideCurves.to_dict)", {
+    "kind": F("str"), "params": F("dict"), "origin_uv": F("array", (2,)),
+})
+
 GRID = Schema("gscad.grid", {
     "shape": F("array", (2,), "int", lo=1, bind=("ni", "nj")),
     "origin": F("array", (2,), "int", lo=0),
@@ -348,7 +365,7 @@ GRID = Schema("gscad.grid", {
     "uv": F("array", ("ni", "nj", 2), nan=True),
     "status": F("array", ("ni", "nj"), "int", lo=0, hi=N_STATUS - 1),
     "surface": F("object", schema=SURFACE, nullable=True, required=False),
-    "guides": F("dict", nullable=True, required=False),
+    "guides": F("object", schema=GUIDES, nullable=True, required=False),
     "info": F("dict", nullable=True, required=False),
 }, format="gscad.grid/1")
 
@@ -441,7 +458,7 @@ def built(where: str, name: str, make: Callable[[], Any]) -> Any:
     the field."""
     try:
         return make()
-    except InputError as exc:
+    except GscadError as exc:  # InputError, or a GeometryError of data that do not fit together
         raise fail(where, f"field '{name}': {exc}") from None
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
         raise fail(where, f"field '{name}' is not usable ({type(exc).__name__}: {exc})") from None

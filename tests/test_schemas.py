@@ -121,6 +121,18 @@ def _flat_positions(a, pos=()):
         yield pos
 
 
+def _number_leaf(tree, pos=()):
+    """The path of the first number inside a free-form object, or None."""
+    items = tree.items() if isinstance(tree, dict) else enumerate(tree) if isinstance(tree, list) else ()
+    for k, v in items:
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            return pos + (k,)
+        found = _number_leaf(v, pos + (k,))
+        if found is not None:
+            return found
+    return None
+
+
 def _mutations(site, kind: str) -> list:
     """The damages that must make the file invalid at this site, as (name, function(tree) -> None)."""
     path, f, value = site
@@ -154,6 +166,13 @@ def _mutations(site, kind: str) -> list:
             muts.append(("null", put(None)))
     if f.kind == "str":
         muts.append(("number for a string", put(3)))
+    if f.kind == "dict" and isinstance(value, dict):  # free objects (info, guide parameters, cutting): no NaN
+        leaf = _number_leaf(value)
+        if leaf is not None:
+            def nan_inside(t, leaf=leaf):
+                a = _get(t, path + leaf[:-1])
+                a[leaf[-1]] = math.nan
+            muts.append(("NaN inside " + "/".join(map(str, leaf)), nan_inside))
     if f.kind == "record":
         for k, v in value.items():
             if not isinstance(v, str):
@@ -309,6 +328,12 @@ def test_catalogue_cases(files, tmp_path, capsys):
             TrimmedGrid.load_json(path)
         assert expect in str(info.value), str(info.value)
         _cli(capsys, ["fabricate", str(path), "--out", str(tmp_path / "out")], tmp_path / "out")
+    bad = copy.deepcopy(data)
+    del bad["cutting"]["point"]  # a plane without its point: refused, not kept as a plain dict
+    path = tmp_path / "cutting.json"
+    path.write_text(json.dumps(bad))
+    with pytest.raises(InputError, match="field 'cutting'"):
+        TrimmedGrid.load_json(path)
     path = tmp_path / "bytes.json"
     path.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
     with pytest.raises(InputError, match="is not UTF-8 text"):

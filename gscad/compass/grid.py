@@ -465,7 +465,14 @@ class TrimmedGrid:
         nodes[status > VALID_MAX] = np.nan
         bars = [TrimmedBar(int(b["family"]), int(b["index"]), b["nodes"], b["points"], b["uv"], b["start_kind"],
                            b["end_kind"], float(b["start_extra"]), float(b["end_extra"])) for b in f["bars"]]
-        return cls(grid=grid, cutting=_cutting_from_dict(data.get("cutting")), nodes=nodes, status=status,
+        cut = data.get("cutting")
+        if isinstance(cut, dict) and cut.get("type") in ("plane", "surface_cut", "face_boundary"):
+            from gscad.surfaces.cutting import cutting_from_dict
+
+            cutting = _schema.built(where, "cutting", lambda: cutting_from_dict(cut))
+        else:  # a cutting object gscad does not know is kept as its dict (as written by _cutting_to_dict)
+            cutting = _cutting_from_dict(cut)
+        return cls(grid=grid, cutting=cutting, nodes=nodes, status=status,
                    bars=bars, supports=f["supports"], support_uv=f["support_uv"], support_bar=f["support_bar"],
                    support_end=f["support_end"])
 
