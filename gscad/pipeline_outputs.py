@@ -3,6 +3,7 @@
 Layout of the output folder::
 
     report.html  report.md  summary.json     the designer's summary (HTML with embedded figures)
+    timings.json                              the stages' wall times (the only file that changes run to run)
     shape/       target.step, curvature.png/.json (+ faired), fairing.json
     mesh/        grid.json (the trimmed net), mesh_3d.png, mesh_uv.png, search_trials.csv/.png, search.json
     fabrication/ cutting lists (CSV/JSON), flat grid (DXF/PNG/STEP), gridshell STEP/DXF/glTF, anchors
@@ -22,7 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from gscad.pipeline import Design
     from gscad.stages import AnalysisResult
 
-__all__ = ["write_outputs", "write_analysis", "build_report", "failing_checks"]
+__all__ = ["write_outputs", "write_analysis", "build_report", "failing_checks", "write_timings"]
 
 
 def _finite(x):
@@ -70,6 +71,7 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
 
     summary = {k: _finite(v) for k, v in design.summary().items()}
     put("summary.json", write_json(out / "summary.json", summary, indent=2))
+    put("timings.json", write_timings(design, out / "timings.json"))
     md, page = build_report(design, files).write(out)
     put("report.md", md)
     put("report.html", page)
@@ -233,5 +235,15 @@ def build_report(design: "Design", files: dict[str, Path]) -> Report:
                                  ("Trimmed compass net", "mesh/mesh_3d.png"),
                                  ("Flat grid on the ground", "fabrication/flat_grid.png"),
                                  ("Erection stresses", "analysis/stress.png")] if name in files]
-    notes = [f"{t_.name}: {t_.seconds:.1f} s" for t_ in design.timings]
+    # the wall times change from run to run: they go to timings.json, so the report is the same bytes for
+    # the same design
+    notes = ["Wall times of the stages: timings.json (beside this report)."] if design.timings else []
     return Report("gscad design report", sections, figures, notes)
+
+
+def write_timings(design: "Design", path: Path) -> Path:
+    """The stages' wall times (seconds, in the order they ran) as JSON: the one output of a run that is
+    not the same bytes for the same design, so it is kept out of the report."""
+    stages = [{"stage": t.name, "seconds": round(float(t.seconds), 3)} for t in design.timings]
+    return write_json(path, {"stages": stages, "total_seconds": round(sum(r["seconds"] for r in stages), 3)},
+                      indent=2)

@@ -159,10 +159,34 @@ def grid3d_dxf(model: Any, *, bracing: Any = None, unit: str = "mm", labels: boo
     return doc
 
 
+def _fixed_class_order(doc) -> None:
+    """Register the document's CLASS records in a fixed order before it is saved.
+
+    On saving, ezdxf adds a CLASS for each entity type in use, iterating a ``set`` of type names
+    (``EntityDB.dxf_types_in_use``): their order (e.g. LAYOUT and ACDBPLACEHOLDER) followed
+    PYTHONHASHSEED. Here the classes ezdxf requires for the version keep ezdxf's order, the others
+    follow by name; the save then finds them all registered and adds none.
+    """
+    if doc.dxfversion <= "AC1009":  # R12 has no CLASSES section
+        return
+    from ezdxf.sections import classes as classes_mod
+
+    section = doc.classes
+    section.add_required_classes(doc.dxfversion)
+    required = getattr(classes_mod, "REQUIRED_CLASSES", {})
+    default = getattr(classes_mod, "REQ_R2004", [])
+    rank = {name: k for k, name in enumerate(required.get(doc.dxfversion, default))}
+    ordered = sorted(section.classes.items(), key=lambda kv: (rank.get(kv[0][0], len(rank)), kv[0]))
+    section.classes.clear()
+    section.classes.update(ordered)
+
+
 def _save(doc, path: str | Path) -> Path:
-    """Write atomically, with fixed header dates and GUIDs (see _fixed_metadata)."""
+    """Write atomically, with fixed header dates and GUIDs (see _fixed_metadata) and the CLASS records
+    in a fixed order (see _fixed_class_order): the same drawing gives the same bytes."""
     def write(tmp):
         with _fixed_metadata():
+            _fixed_class_order(doc)
             doc.saveas(tmp)
 
     return write_with_temp(path, write)

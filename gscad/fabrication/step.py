@@ -255,19 +255,27 @@ def export_step(model: Any, path: str | Path, *, bracing: Any = None, section: S
     the unit of the file, declared in it (CAD programs convert on reading) and, for a build123d Shape,
     the unit the shape is drawn in. Default: metres for a LayeredGrid or TrimmedGrid, 'mm' for a
     build123d Shape (as :func:`to_build123d` gives it). Returns the path.
+
+    The same model gives the same bytes: the header's time stamp is fixed
+    (:data:`gscad._stepfile.STEP_TIMESTAMP`, or SOURCE_DATE_EPOCH) and the colours are written in the
+    order of the parts (see :mod:`gscad._stepfile`).
     """
     import build123d as bd
 
+    from gscad import _stepfile
+
     is_shape = isinstance(model, bd.Shape)
     unit = ("mm" if is_shape else "m") if unit is None else unit
-    file_unit = build123d_unit(unit)  # before building: a unit build123d cannot write fails at once
+    build123d_unit(unit)  # before building: a unit build123d cannot write fails at once
     shape = model if is_shape else to_build123d(
         model, bracing=bracing, section=section, solids=solids, supports=supports, layer_offset=layer_offset,
         progress=progress, unit=unit)
 
     def write(tmp: str) -> bool:
-        with _occ.quiet():
-            return bd.export_step(shape, tmp, unit=file_unit)
+        # build123d's export_step, written so that the same model gives the same bytes (gscad._stepfile:
+        # a fixed header time stamp, the colour blocks in the order of the parts)
+        doc = _stepfile.build123d_document(shape, unit_scale(unit))
+        return _stepfile.write_document(doc, tmp, name=getattr(shape, "label", None) or None)
 
     return write_with_temp(path, write)
 

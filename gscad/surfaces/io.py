@@ -28,9 +28,7 @@ from OCP.BRepGProp import BRepGProp
 from OCP.BRepTools import BRepTools
 from OCP.GeomAbs import GeomAbs_SurfaceType
 from OCP.GProp import GProp_GProps
-from OCP.IFSelect import IFSelect_ReturnStatus
-from OCP.STEPCAFControl import STEPCAFControl_Writer
-from OCP.STEPControl import STEPControl_StepModelType
+from OCP.STEPCAFControl import STEPCAFControl_Writer  # noqa: F401 - gscad._stepfile writes with it
 from OCP.TCollection import TCollection_ExtendedString
 from OCP.TDataStd import TDataStd_Name
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_WIRE
@@ -38,7 +36,7 @@ from OCP.TopExp import TopExp_Explorer
 from OCP.TopoDS import TopoDS_Face
 from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
-from gscad import _files, _occ
+from gscad import _files, _occ, _stepfile
 from gscad.errors import ExportError, GscadError, InputError
 from gscad.surfaces._io_xcaf import new_doc, read_brep, read_xcaf
 from gscad.surfaces.surface import Surface
@@ -420,12 +418,8 @@ def write_surface(surface: Surface, path: str | Path, *, name: str = "surface") 
         tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
         label = tool.AddShape(face, False)
         TDataStd_Name.Set_s(label, TCollection_ExtendedString(str(name)))
-        writer = STEPCAFControl_Writer()
-        writer.SetNameMode(True)
-        with _occ.quiet():
-            ok = writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs)
-            status = writer.Write(tmp) if ok else None
-        if status != IFSelect_ReturnStatus.IFSelect_RetDone:
+        # a fixed header time stamp: the same surface gives the same bytes (gscad._stepfile)
+        if not _stepfile.write_document(doc, tmp):
             raise ExportError(f"OpenCascade could not write the STEP file '{p}'")
 
     try:

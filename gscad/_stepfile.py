@@ -1,0 +1,247 @@
+"""Writing XCAF documents as STEP files that are the same bytes for the same shapes.
+
+OpenCascade's STEP writer is not reproducible as it stands:
+
+* the header's FILE_NAME carries the time of writing: here it is :data:`STEP_TIMESTAMP`, or the
+  ``SOURCE_DATE_EPOCH`` environment variable when it is set (the reproducible-builds convention);
+* the colours: STEPCAFControl_Writer makes one presentation (MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_
+  REPRESENTATION, "MDGPR") per coloured part and keeps them in a hash map keyed by the part's shape,
+  whose hash is the address of its TShape; at the end it adds them to the model by iterating that map,
+  so the colour blocks come in an order (and get entity numbers) that changes from run to run.
+  :func:`canonical_presentation_order` puts them back in the order of the parts they colour, before
+  the model is written;
+* the writer reads its options from OCC's global statics, which any other code in the process may have
+  set: the ones that change the geometry written are set here on every write.
+
+Names used here are the same on OCP 7.9 and 8.0.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from typing import Any
+
+from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
+from OCP.IFSelect import IFSelect_ReturnStatus
+from OCP.Interface import Interface_Static
+from OCP.STEPCAFControl import STEPCAFControl_Controller, STEPCAFControl_Writer
+from OCP.STEPControl import STEPControl_Controller, STEPControl_StepModelType
+from OCP.StepVisual import StepVisual_MechanicalDesignGeometricPresentationRepresentation
+from OCP.TCollection import TCollection_ExtendedString, TCollection_HAsciiString
+from OCP.TDataStd import TDataStd_Name
+from OCP.TDF import TDF_Label
+from OCP.TDocStd import TDocStd_Document
+from OCP.XCAFApp import XCAFApp_Application
+from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool, XCAFDoc_ShapeTool
+from OCP.XSControl import XSControl_WorkSession
+
+from gscad import _occ
+
+__all__ = ["STEP_TIMESTAMP", "step_timestamp", "build123d_document", "write_document",
+           "canonical_presentation_order"]
+
+#: The FILE_NAME time stamp of every STEP file gscad writes (unless SOURCE_DATE_EPOCH is set): a fixed
+#: one, so the same design gives the same bytes.
+STEP_TIMESTAMP = "1970-01-01T00:00:00"
+
+_MDGPR = StepVisual_MechanicalDesignGeometricPresentationRepresentation
+
+
+def step_timestamp() -> str:
+    """``SOURCE_DATE_EPOCH`` (seconds since 1970, UTC) as ISO 8601 when set and valid, else STEP_TIMESTAMP."""
+    value = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if value:
+        try:
+            when = _dt.datetime.fromtimestamp(int(value), tz=_dt.timezone.utc)
+        except (ValueError, OverflowError, OSError):
+            return STEP_TIMESTAMP
+        return when.strftime("%Y-%m-%dT%H:%M:%S")
+    return STEP_TIMESTAMP
+
+
+def _new_document(metres_per_unit: float) -> TDocStd_Document:
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlOcaf"))
+    app = XCAFApp_Application.GetApplication_s()
+    app.NewDocument(TCollection_ExtendedString("MDTV-XCAF"), doc)
+    app.InitDocument(doc)
+    XCAFDoc_DocumentTool.SetLengthUnit_s(doc, float(metres_per_unit))
+    return doc
+
+
+def _referred(label: TDF_Label) -> TDF_Label:
+    """The part (shape definition) a component label refers to; the label itself otherwise."""
+    if not label.IsNull() and XCAFDoc_ShapeTool.IsReference_s(label):
+        ref = TDF_Label()
+        if XCAFDoc_ShapeTool.GetReferredShape_s(label, ref) and not ref.IsNull():
+            return ref
+    return label
+
+
+def build123d_document(shape: Any, metres_per_unit: float) -> TDocStd_Document:
+    """An XCAF document of a build123d Shape tree (its ``children``, ``label`` and ``color``).
+
+    The tree becomes the assembly structure, in the tree's order; a label names the component and its
+    part (the STEP PRODUCT). A leaf's colour goes on its part (what CAD programs read back), an inner
+    node's colour on its component (OpenCascade writes no colour for an assembly); a leaf that is a
+    build123d Part, Sketch or Curve also gives its colour to its solids, faces or edges, as
+    ``build123d.export_step`` does. ``metres_per_unit``: the unit the shape is drawn in.
+    """
+    import build123d as bd
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    doc = _new_document(metres_per_unit)
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    colours = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    shapes.SetAutoNaming_s(True)
+    gen, surf, curv = (XCAFDoc_ColorType.XCAFDoc_ColorGen, XCAFDoc_ColorType.XCAFDoc_ColorSurf,
+                       XCAFDoc_ColorType.XCAFDoc_ColorCurv)
+    sub_kinds = [(getattr(bd, "Part", None), TopAbs_SOLID, surf), (getattr(bd, "Sketch", None), TopAbs_FACE, surf),
+                 (getattr(bd, "Curve", None), TopAbs_EDGE, curv)]
+
+    def add(node: Any, parent: TDF_Label | None) -> None:
+        if getattr(node, "wrapped", None) is None:
+            return
+        label = shapes.AddShape(node.wrapped, False) if parent is None else shapes.AddComponent(parent, node.wrapped)
+        if label.IsNull():
+            return
+        part = _referred(label)
+        children = list(getattr(node, "children", ()) or ())
+        if node.label:
+            name = TCollection_ExtendedString(str(node.label))
+            TDataStd_Name.Set_s(label, name)
+            if part != label:
+                TDataStd_Name.Set_s(part, name)
+        colour = getattr(node, "color", None)
+        if colour is not None:
+            colours.SetColor(part if not children else label, colour.wrapped, gen)
+            if not children:
+                for cls, kind, channel in sub_kinds:
+                    if cls is not None and isinstance(node, cls):
+                        explorer = TopExp_Explorer(node.wrapped, kind)
+                        while explorer.More():
+                            sub = shapes.AddSubShape(part, explorer.Current())
+                            if not sub.IsNull():
+                                colours.SetColor(sub, colour.wrapped, channel)
+                            explorer.Next()
+                        break
+        for child in children:
+            add(child, part)
+
+    add(shape, None)
+    shapes.UpdateAssemblies()
+    return doc
+
+
+def _styled_target(item: Any) -> Any:
+    """What a styled item colours (None when it cannot be told)."""
+    try:
+        return item.Item()
+    except Exception:  # noqa: BLE001 - not a styled item, or a binding without the call
+        return None
+
+
+def _colour_key(colour: Any) -> tuple:
+    rgb = tuple(float(getattr(colour, c)()) for c in ("Red", "Green", "Blue") if hasattr(colour, c))
+    name = ""
+    try:
+        name = colour.Name().ToCString()
+    except Exception:  # noqa: BLE001 - a colour without a name
+        pass
+    return (type(colour).__name__, rgb, name)
+
+
+def canonical_presentation_order(model: Any) -> bool:
+    """Put the colour presentations (MDGPRs) of a transferred STEP model in the order of the parts they
+    colour; returns True when the model was reordered.
+
+    The writer appends them after the geometry, in the order of a pointer-hashed map, each followed by
+    the entities it brings (styled items, styles), a colour coming with the first presentation that
+    uses it. Here the tail of the model from the first presentation on is permuted (``ChangeOrder``,
+    whole runs of entities at a time): first the colours (by type and value), then the presentations
+    sorted by the position of their context (one per part, in the order the parts were written) and of
+    the items they colour, each with the entities that came with it, in the order they had.
+
+    Entities are told apart by identity: OCP hands back the same Python object for the same entity
+    while it is alive (the list here keeps them), and passing entities into OCP costs about a
+    millisecond a call (and ``Number`` / ``Contains`` do not find them on OCP 8.0), so only integers go in.
+    """
+    from OCP.StepVisual import StepVisual_Colour
+
+    n = int(model.NbEntities())
+    entities = [model.Value(i) for i in range(1, n + 1)]
+    first = next((i for i, e in enumerate(entities) if isinstance(e, _MDGPR)), None)
+    if first is None:
+        return False
+    position = {id(e): i for i, e in enumerate(entities)}
+
+    def where(entity: Any) -> int:
+        return position.get(id(entity), n) if entity is not None else n
+
+    # the tail in runs: [sort key, start, length]
+    runs: list[list] = []
+    block_key: tuple = ()
+    for i in range(first, n):
+        e = entities[i]
+        if isinstance(e, StepVisual_Colour):
+            key: tuple = (0, _colour_key(e), i)
+        else:
+            if isinstance(e, _MDGPR):
+                items = [e.ItemsValue(j) for j in range(1, int(e.NbItems()) + 1)]
+                block_key = (1, where(e.ContextOfItems()), tuple(where(_styled_target(it)) for it in items), i)
+            key = block_key
+        if runs and runs[-1][0] == key and key[0] == 1 and runs[-1][1] + runs[-1][2] == i:
+            runs[-1][2] += 1
+        else:
+            runs.append([key, i, 1])
+    # a block's runs keep their order (stable sort on the block's key)
+    wanted = sorted(range(len(runs)), key=lambda r: runs[r][0])
+    placed = [False] * len(runs)
+    done = 0
+    for r in wanted:
+        start, length = runs[r][1], runs[r][2]
+        now = first + done + sum(runs[q][2] for q in range(len(runs)) if not placed[q] and runs[q][1] < start)
+        target = first + done
+        if now != target:
+            model.ChangeOrder(now + 1, target + 1, length)
+        placed[r] = True
+        done += length
+    expected = entities[:first] + [entities[runs[r][1] + k] for r in wanted for k in range(runs[r][2])]
+    if int(model.NbEntities()) != n or any(model.Value(i + 1) is not e for i, e in enumerate(expected)):
+        raise RuntimeError("reordering the STEP colour blocks went wrong")  # pragma: no cover
+    return True
+
+
+def _set_header(model: Any, name: str | None) -> None:
+    header = APIHeaderSection_MakeHeader(model)
+    if not header.IsDone():  # a model without a header yet: make a consistent one
+        header = APIHeaderSection_MakeHeader(0)
+        header.Apply(model)
+    if name:
+        header.SetName(TCollection_HAsciiString(str(name)))
+    header.SetTimeStamp(TCollection_HAsciiString(step_timestamp()))
+    header.SetOriginatingSystem(TCollection_HAsciiString("gscad"))
+
+
+def write_document(doc: TDocStd_Document, path: str, *, name: str | None = None) -> bool:
+    """Write ``doc`` (names, colours, layers) as STEP AP214 to ``path``: the same document gives the
+    same bytes (fixed time stamp, colours in part order). ``name``: the header's FILE_NAME name.
+    Returns True when OpenCascade wrote the file."""
+    with _occ.quiet():
+        STEPCAFControl_Controller.Init_s()
+        STEPControl_Controller.Init_s()
+        # the statics that change what is written (build123d's defaults): other code may have changed them
+        Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
+        Interface_Static.SetIVal_s("write.precision.mode", 0)
+        writer = STEPCAFControl_Writer(XSControl_WorkSession(), False)
+        writer.SetColorMode(True)
+        writer.SetLayerMode(True)
+        writer.SetNameMode(True)
+        if not writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs):
+            return False
+        model = writer.Writer().Model()
+        _set_header(model, name)
+        if canonical_presentation_order(model):
+            writer.Writer().WS().ComputeGraph(True)
+        return writer.Write(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone

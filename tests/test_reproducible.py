@@ -1,0 +1,75 @@
+"""Byte-identical outputs: the same design, run in two processes under two PYTHONHASHSEEDs, gives the
+same bytes in every file it writes (STEP, DXF, glTF, CSV, JSON, GWA, PNG, report.md/.html), except
+timings.json (the stages' wall times, kept out of the report for that reason)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+# the small dome of tests/test_pipeline.py, from its own STEP file (so write_surface is compared too)
+SCRIPT = r'''
+import sys
+from pathlib import Path
+import numpy as np
+from gscad.pipeline import Design
+from gscad.surfaces import Surface
+
+folder = Path(sys.argv[1])
+folder.mkdir(parents=True, exist_ok=True)
+x, y = np.meshgrid(np.linspace(-5, 5, 7), np.linspace(-5, 5, 7), indexing="ij")
+Surface.from_points(np.stack([x, y, 3 - (x**2 + y**2) / 12], -1)).write(folder / "dome.step")
+(folder / "design.toml").write_text(
+    '[surface]\nsource = "dome.step"\n'
+    '[domain]\nextend = 1.0\ncut = "z=1.5"\n'
+    '[mesh]\npitch = 1.0\n'
+    '[guides]\nmode = "given"\norigin = [0.5, 0.5]\nangle_deg = 45\n'
+    '[fabrication]\nbracing = "quad-alternate"\n'
+    '[analysis]\nbuckling_min = 1.0\n')
+Design.from_toml(folder / "design.toml").run(folder / "out")
+'''
+
+# wall times: the one output that may differ between two runs of the same design
+NOT_COMPARED = {"out/timings.json"}
+
+
+def _run(folder: Path, seed: str) -> None:
+    env = dict(os.environ, PYTHONHASHSEED=seed, MPLBACKEND="Agg", OMP_NUM_THREADS="1")
+    env.pop("SOURCE_DATE_EPOCH", None)
+    done = subprocess.run([sys.executable, "-c", SCRIPT, str(folder)], env=env, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    a, b = tmp_path_factory.mktemp("run_a"), tmp_path_factory.mktemp("run_b")
+    _run(a, "1")
+    _run(b, "4")  # 1 and 4 put ezdxf's LAYOUT / ACDBPLACEHOLDER classes in different orders
+    return _files(a), _files(b)
+
+
+def test_every_output_of_a_design_is_the_same_bytes_under_another_hash_seed(two_runs):
+    a, b = two_runs
+    assert sorted(a) == sorted(b)
+    kinds = {Path(name).suffix for name in a}
+    # every kind of output the run writes is part of the comparison
+    assert {".step", ".dxf", ".csv", ".json", ".gwa", ".png", ".md", ".html"} <= kinds
+    assert kinds & {".gltf", ".glb"}
+    differ = [name for name in sorted(a) if name not in NOT_COMPARED and a[name] != b[name]]
+    assert not differ, f"not byte-identical: {differ}"
+
+
+def test_the_wall_times_are_kept_out_of_the_report(two_runs):
+    a, _ = two_runs
+    assert "out/timings.json" in a
+    report = a["out/report.md"].decode()
+    assert "timings.json" in report and " s\n" not in report
