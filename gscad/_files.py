@@ -90,9 +90,8 @@ def check_writable_dir(path: str | os.PathLike, option: str = "folder") -> Path:
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        where = "" if base == path else f" (its parent '{base}' exists)"
-        raise ExportError(f"{option} '{path}': cannot write in '{base}'{where}: {_reason(exc)}; "
-                          "give a folder you can write to") from exc
+        where = "cannot write in it" if base == path else f"cannot create it in '{base}'"
+        raise ExportError(f"{option} '{path}': {where}: {_reason(exc)}; give a folder you can write to") from exc
     return path
 
 
@@ -107,7 +106,7 @@ def check_writable_file(path: str | os.PathLike, option: str = "file") -> Path:
     if not base.is_dir():
         raise ExportError(f"{option} '{path}': '{base}' is a file, so the file's folder cannot be created: "
                           "give another path")
-    check_writable_dir(parent, f"{option} '{path}': folder")
+    check_writable_dir(parent, f"{option} '{path}': its folder")
     return path
 
 

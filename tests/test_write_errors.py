@@ -62,8 +62,12 @@ def test_a_folder_without_write_permission_is_refused_by_the_check(tmp_path, mon
         raise PermissionError(errno.EACCES, "Permission denied")
 
     monkeypatch.setattr(_files.tempfile, "mkstemp", refuse)
-    with pytest.raises(ExportError, match=r"--out '.*ro'.*cannot write in.*Permission denied"):
+    with pytest.raises(ExportError, match=r"--out '.*ro': cannot create it in '.*': Permission denied"):
         check_writable_dir(tmp_path / "ro", "--out")
+    with pytest.raises(ExportError, match=r"--out '.*': cannot write in it: Permission denied"):
+        check_writable_dir(tmp_path, "--out")
+    with pytest.raises(ExportError, match=r"--gwa '.*m.gwa': its folder '.*': cannot write in it: Permission"):
+        check_writable_file(tmp_path / "m.gwa", "--gwa")
 
 
 @pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0, reason="root writes into a 0o500 folder")
@@ -111,20 +115,19 @@ def test_disk_full_keeps_the_earlier_file_and_no_temporary(tmp_path, monkeypatch
     assert _leftovers(tmp_path) == []
 
 
-def test_a_cad_writer_failure_is_an_export_error(tmp_path, monkeypatch):
-    import build123d as bd
-
+def test_a_cad_writer_failure_is_an_export_error(tmp_path):
+    """The STEP and DXF files are written by a writer taking a file name (fabrication.step.write_with_temp);
+    build123d's export_step raises RuntimeError("Failed to write STEP file") when OCC's writer fails."""
     from gscad.fabrication import step
 
     target = write_text(tmp_path / "gridshell.step", "old\n")
 
-    def fail(shape, path, *args, **kwargs):
-        Path(path).write_text("half")
+    def fail(tmp):
+        Path(tmp).write_text("half")
         raise RuntimeError("Failed to write STEP file")
 
-    monkeypatch.setattr(bd, "export_step", fail)
     with pytest.raises(ExportError, match="gridshell.step: Failed to write STEP file"):
-        step.export_step(bd.Box(1, 1, 1), target)
+        step.write_with_temp(target, fail)
     assert target.read_text() == "old\n"
     assert _leftovers(tmp_path) == []
 
