@@ -329,6 +329,13 @@ def test_catalogue_cases(files, tmp_path, capsys):
         assert expect in str(info.value), str(info.value)
         _cli(capsys, ["fabricate", str(path), "--out", str(tmp_path / "out")], tmp_path / "out")
     bad = copy.deepcopy(data)
+    i, j = next((i, j) for i, row in enumerate(bad["status"]) for j, c in enumerate(row) if c <= 1)
+    bad["grid"]["status"][i][j] = 3  # the grid lost a node the trim keeps
+    path = tmp_path / "status.json"
+    path.write_text(json.dumps(bad))
+    with pytest.raises(InputError, match=rf"field 'status' keeps node \({i}, {j}\)"):
+        TrimmedGrid.load_json(path)
+    bad = copy.deepcopy(data)
     del bad["cutting"]["point"]  # a plane without its point: refused, not kept as a plain dict
     path = tmp_path / "cutting.json"
     path.write_text(json.dumps(bad))

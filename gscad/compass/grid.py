@@ -459,6 +459,11 @@ class TrimmedGrid:
             if len(idx) and (idx[:, 0].max() >= ni or idx[:, 1].max() >= nj):
                 raise _schema.fail(where, f"field 'bars[{k}].nodes' must be grid indices below ({ni}, {nj}), "
                                           f"got {idx.max(axis=0).tolist()}")
+        kept = (f["status"] <= VALID_MAX) & ~(f["grid"]["status"] <= VALID_MAX)
+        if kept.any():
+            i, j = (int(x) for x in np.argwhere(kept)[0])
+            raise _schema.fail(where, f"field 'status' keeps node ({i}, {j}) (code {int(f['status'][i, j])}) that "
+                                      f"the grid does not have (grid.status {int(f['grid']['status'][i, j])})")
         grid = Grid.from_dict(data["grid"], where=where)
         status = f["status"].astype(np.int8)
         nodes = grid.nodes.copy()
