@@ -190,8 +190,16 @@ def save_figure(fig: Any, path: str | os.PathLike, dpi: float | str | None = 120
     return path
 
 
+class Terminated(SystemExit):
+    """SIGTERM or SIGHUP arrived (see :func:`handle_signals`); ``code`` is 128 + the signal number."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(128 + signum)
+        self.signal = signal.Signals(signum).name
+
+
 def _terminate(signum: int, frame: Any) -> None:
-    raise SystemExit(128 + signum)
+    raise Terminated(signum)
 
 
 @contextlib.contextmanager

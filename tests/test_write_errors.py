@@ -265,3 +265,12 @@ def test_write_bytes_into_a_missing_folder_makes_it(tmp_path):
     path = write_bytes(tmp_path / "a" / "b" / "c.bin", b"x")
     assert path.read_bytes() == b"x"
     assert path.stat().st_mode & 0o777 == _files._file_mode()
+
+
+def test_sigterm_ends_the_command_with_143_and_a_word(monkeypatch, capsys):
+    def app(args=None, standalone_mode=False):
+        _files._terminate(signal.SIGTERM, None)  # what the handler does when SIGTERM arrives
+
+    monkeypatch.setattr("gscad.cli.app", app)
+    assert main([]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err.strip() == "gscad: terminated by SIGTERM"

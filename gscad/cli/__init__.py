@@ -48,7 +48,7 @@ _register()
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
-    from gscad._files import handle_signals
+    from gscad._files import Terminated, handle_signals
 
     try:
         with handle_signals():
@@ -56,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     except GscadError as exc:
         typer.echo(f"gscad: error: {exc}", err=True)
         return 2
+    except Terminated as exc:  # SIGTERM/SIGHUP: the finally blocks have removed the temporary files
+        typer.echo(f"gscad: terminated by {exc.signal}", err=True)
+        return exc.code
     except typer.Exit as exc:
         return exc.exit_code
     except (typer.Abort, KeyboardInterrupt) as exc:  # click turns Ctrl-C into Abort (from the interrupt)
