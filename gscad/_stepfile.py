@@ -10,6 +10,8 @@ OpenCascade's STEP writer is not reproducible as it stands:
   so the colour blocks come in an order (and get entity numbers) that changes from run to run.
   :func:`canonical_presentation_order` puts them back in the order of the parts they colour, before
   the model is written;
+* the assembly links (NEXT_ASSEMBLY_USAGE_OCCURRENCE) take their ids from a counter that lives as
+  long as the process: they are numbered 1, 2, ... in file order;
 * the writer reads its options from OCC's global statics, which any other code in the process may have
   set: the ones that change the geometry written are set here on every write.
 
@@ -213,6 +215,20 @@ def canonical_presentation_order(model: Any) -> bool:
     return True
 
 
+def _number_assembly_links(model: Any) -> None:
+    """Number the NEXT_ASSEMBLY_USAGE_OCCURRENCEs 1, 2, ... in file order: OpenCascade takes their ids
+    from a counter that lives as long as the process, so a second file written by the same process
+    got other ids."""
+    from OCP.StepRepr import StepRepr_NextAssemblyUsageOccurrence
+
+    k = 0
+    for i in range(1, int(model.NbEntities()) + 1):
+        e = model.Value(i)
+        if isinstance(e, StepRepr_NextAssemblyUsageOccurrence):
+            k += 1
+            e.SetId(TCollection_HAsciiString(str(k)))
+
+
 def _set_header(model: Any, name: str | None) -> None:
     header = APIHeaderSection_MakeHeader(model)
     if not header.IsDone():  # a model without a header yet: make a consistent one
@@ -244,4 +260,5 @@ def write_document(doc: TDocStd_Document, path: str, *, name: str | None = None)
         _set_header(model, name)
         if canonical_presentation_order(model):
             writer.Writer().WS().ComputeGraph(True)
+        _number_assembly_links(model)
         return writer.Write(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone

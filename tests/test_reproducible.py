@@ -73,3 +73,38 @@ def test_the_wall_times_are_kept_out_of_the_report(two_runs):
     assert "out/timings.json" in a
     report = a["out/report.md"].decode()
     assert "timings.json" in report and " s\n" not in report
+
+
+def test_step_files_are_the_same_bytes_within_a_process_and_carry_the_fixed_time_stamp(tmp_path, monkeypatch):
+    # the colour blocks came in the order of a map hashed by shape addresses: two writes of the same
+    # model in one process differed too
+    sys.path.insert(0, str(Path(__file__).parent / "fabrication"))
+    from conftest import make_cylinder_grid
+
+    from gscad._stepfile import STEP_TIMESTAMP
+    from gscad.fabrication import bracing, layered
+    from gscad.fabrication.step import export_step
+
+    monkeypatch.delenv("SOURCE_DATE_EPOCH", raising=False)
+    tg = make_cylinder_grid(ni_half=3, nj=3)
+    lg, br = layered(tg, 0.068), bracing(tg, "a", layer_offset=0.068)
+    one = export_step(lg, tmp_path / "one.step", bracing=br, solids=False).read_bytes()
+    two = export_step(lg, tmp_path / "two.step", bracing=br, solids=False).read_bytes()
+    assert one == two
+    assert f"'{STEP_TIMESTAMP}'".encode() in one.split(b"ENDSEC;")[0]
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "86400")  # the reproducible-builds convention
+    three = export_step(lg, tmp_path / "three.step", bracing=br, solids=False).read_bytes()
+    assert b"'1970-01-02T00:00:00'" in three.split(b"ENDSEC;")[0]
+
+
+def test_dxf_classes_in_a_fixed_order():
+    import ezdxf
+
+    from gscad.fabrication.dxf import _fixed_class_order
+
+    doc = ezdxf.new("R2010", setup=True)
+    _fixed_class_order(doc)
+    names = [key[0] for key in doc.classes.classes]
+    assert names[0] == "ACDBDICTIONARYWDFLT"  # ezdxf's required classes first, in ezdxf's order
+    rest = names[names.index("RASTERVARIABLES") + 1:]
+    assert rest == sorted(rest) and {"LAYOUT", "ACDBPLACEHOLDER"} <= set(rest)
