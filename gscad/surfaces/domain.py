@@ -361,7 +361,7 @@ def _miss_message(domain: Surface, cutting: Plane | SurfaceCut, pts: np.ndarray,
     what = ("the whole surface is on the kept side: nothing is cut away" if kept
             else "the whole surface is on the removed side: nothing is kept")
     tol = 1e-7 * max(domain.size, 1e-3)
-    if (sd.min() > -tol) if kept else (sd.max() < tol):
+    if (sd.min() > -tol) if kept else (sd.max() > -tol):  # the nearest point is on the plane
         what += "; it only touches the surface, along an edge or at a point"
     extend_hint = ", or extend the surface (gscad.surfaces.extend) so that it crosses the cutting surface"
     name = cutting.describe()

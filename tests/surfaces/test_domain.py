@@ -459,8 +459,9 @@ def test_cut_json_round_trip():
 
 def test_plane_that_misses_the_surface():
     s = sphere()
-    with pytest.raises(GeometryError, match=r"misses the surface.*nothing is kept.*z = -5 and z = 5"):
+    with pytest.raises(GeometryError, match=r"misses the surface.*nothing is kept.*z = -5 and z = 5") as missed:
         cut(s, Plane(z=6.0))
+    assert "touches" not in str(missed.value)  # 1 m above the sphere: it does not touch it
     with pytest.raises(GeometryError, match=r"nothing is cut away.*z = -5 and z = 5"):
         cut(s, Plane(z=-6.0))
     with pytest.raises(GeometryError, match=r"signed distances .* range from"):
