@@ -4,7 +4,8 @@ The stages, in the order of the flow: ``gscad.surfaces`` (shape, curvature check
 cut), ``gscad.compass`` (compass-method meshing, metrics, trimming, guide search),
 ``gscad.fabrication`` (flat grid, cutting lists, bracing, STEP/DXF/glTF) and ``gscad.analysis``
 (structural model, erection, loads, checks, GSA files); ``gscad.Design`` runs the whole chain.
-The stage packages are imported on first use, so ``import gscad`` stays quick.
+The stage packages (and OCP, build123d, numba, scipy, matplotlib behind them) are imported on first use
+of a name of this table, so ``import gscad`` and ``gscad --help`` stay quick (tests/test_startup.py).
 """
 
 from __future__ import annotations
@@ -12,10 +13,11 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from gscad._kernels import configure_cache
 from gscad.errors import (ConvergenceError, ExportError, GeometryError, GscadError, InputError,
                           MeshingError, MissingExtraError)
-from gscad.materials import Material, Rectangle, Tube
-from gscad.surfaces.surface import Surface
+
+configure_cache()  # before numba is imported: where the compiled kernels are cached (gscad._kernels)
 
 __version__ = "0.1.0"
 
@@ -31,6 +33,10 @@ __all__ = [
 ]
 
 _LAZY = {
+    "Surface": ("gscad.surfaces.surface", "Surface"),
+    "Material": ("gscad.materials", "Material"),
+    "Tube": ("gscad.materials", "Tube"),
+    "Rectangle": ("gscad.materials", "Rectangle"),
     "surfaces": ("gscad.surfaces", None),
     "compass": ("gscad.compass", None),
     "fabrication": ("gscad.fabrication", None),

@@ -9,11 +9,12 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import asdict, dataclass
-from typing import Literal
-
-import numpy as np
+from typing import TYPE_CHECKING, Literal
 
 from gscad.errors import InputError
+
+if TYPE_CHECKING:  # numpy is imported where the stresses are computed: the design file does not need it
+    import numpy as np
 
 __all__ = ["Material", "Section", "Tube", "Rectangle", "section_from_dict"]
 
@@ -203,6 +204,8 @@ class Tube(Section):
 
     def bending_stress(self, kn, kg, material):
         """A round tube bends about the resultant axis: sigma = E v sqrt(kn² + kg²)."""
+        import numpy as np
+
         return material.E * self.v_n * np.hypot(kn, kg)
 
     def gsa_description(self) -> str:
@@ -253,6 +256,8 @@ class Rectangle(Section):
 
     def bending_stress(self, kn, kg, material):
         """Biaxial bending of a rectangle: the corner fibre sees E (|kn| v_n + |kg| v_g)."""
+        import numpy as np
+
         return material.E * (np.abs(kn) * self.v_n + np.abs(kg) * self.v_g)
 
     def gsa_description(self) -> str:

@@ -46,6 +46,19 @@ def _register() -> None:
 _register()
 
 
+@app.command("warm-up")
+def _warm_up() -> None:
+    """Compile the numba kernels once after an install; later runs load them from the cache."""
+    import time
+
+    from gscad._kernels import warm_up
+
+    start = time.perf_counter()
+    for kernel, (folder, hits, misses) in warm_up().items():
+        typer.echo(f"{kernel}: {misses} compiled, {hits} loaded from the cache; cache folder {folder}")
+    typer.echo(f"kernels ready in {time.perf_counter() - start:.1f} s")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     from gscad._files import Terminated, handle_signals

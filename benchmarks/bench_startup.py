@@ -1,0 +1,77 @@
+"""Start-up of gscad: ``import gscad`` and ``gscad --help`` / ``--version`` against ``import numpy``.
+
+Every command is run in a fresh interpreter, round robin (so a change of the machine's load hits all
+of them alike), REPEAT times; the median wall time of each is printed with its ``ratio:`` to
+``python -c "import numpy"`` measured in the same run. Then the numba kernels: ``gscad warm-up``
+with an empty cache (the first run after an install compiles them) and again (loaded from the cache).
+Run: python benchmarks/bench_startup.py [--repeat N] [--no-kernels]
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+PY = sys.executable
+SCRIPT = Path(PY).with_name("gscad")
+GSCAD = [str(SCRIPT)] if SCRIPT.exists() else [PY, "-m", "gscad"]  # the console script when installed
+
+COMMANDS = {
+    "import_numpy": [PY, "-c", "import numpy"],
+    "import_gscad": [PY, "-c", "import gscad"],
+    "gscad_help": GSCAD + ["--help"],
+    "gscad_version": GSCAD + ["--version"],
+    "gscad_mesh_help": GSCAD + ["mesh", "--help"],
+}
+
+
+def wall(cmd: list[str], env: dict | None = None) -> float:
+    """Seconds of one run of ``cmd`` (output discarded; a failure stops the benchmark)."""
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    return time.perf_counter() - t
+
+
+def bench_commands(repeat: int) -> None:
+    times: dict[str, list[float]] = {name: [] for name in COMMANDS}
+    for cmd in COMMANDS.values():  # once each first: the page cache and the .pyc files are warm
+        wall(cmd)
+    for _ in range(repeat):
+        for name, cmd in COMMANDS.items():
+            times[name].append(wall(cmd))
+    base = statistics.median(times["import_numpy"])
+    for name, ts in times.items():
+        print(f"{name}: {statistics.median(ts):.3f} s (median of {repeat}; min {min(ts):.3f}, max {max(ts):.3f})")
+    for name, ts in times.items():
+        if name != "import_numpy":
+            print(f"ratio: {name} / import_numpy = {statistics.median(ts) / base:.2f} (target for gscad_help: <= 2)")
+
+
+def bench_kernels() -> None:
+    """The numba kernels compiled into an empty cache, then loaded from it (NUMBA_CACHE_DIR)."""
+    with tempfile.TemporaryDirectory() as folder:
+        env = {**os.environ, "NUMBA_CACHE_DIR": folder}
+        cold = wall(GSCAD + ["warm-up"], env)
+        warm = [wall(GSCAD + ["warm-up"], env) for _ in range(3)]
+    print(f"kernels_first_run: {cold:.2f} s (gscad warm-up, empty cache: compiles every kernel)")
+    print(f"kernels_cached: {statistics.median(warm):.2f} s (gscad warm-up, median of 3: loads them)")
+    print(f"ratio: kernels_first_run / kernels_cached = {cold / statistics.median(warm):.1f}")
+
+
+def main() -> None:
+    args = sys.argv[1:]
+    repeat = int(args[args.index("--repeat") + 1]) if "--repeat" in args else 10
+    print(f"load_average: {' '.join(f'{x:.2f}' for x in os.getloadavg())} (1, 5, 15 min; {os.cpu_count()} CPUs)")
+    bench_commands(repeat)
+    if "--no-kernels" not in args:
+        bench_kernels()
+    print(f"load_average_after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,116 @@
+"""Where the numba kernels are cached, and compiling them once (``gscad warm-up``).
+
+The kernels (gscad.surfaces._bspline, ``@njit(cache=True)``) are compiled on their first use after an
+install and the machine code is written to a cache that later processes load. numba writes it beside
+the source, in ``gscad/surfaces/__pycache__``; when that folder is not writable (an install owned by
+another user, a read-only image) it falls back to ``~/.cache/numba``, and when that is not writable
+either (a service user without a home) it refuses to import the kernels ("cannot cache function …:
+no locator available"). :func:`configure_cache`, run by ``import gscad`` before numba is imported,
+sets ``NUMBA_CACHE_DIR`` in that case to a per-user folder: the platform's user cache folder, else a
+private folder in the temporary directory. A ``NUMBA_CACHE_DIR`` the user set is left alone.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import MutableMapping, Optional
+
+__all__ = ["KERNEL_SOURCES", "user_cache_dir", "cache_dir_for", "configure_cache", "warm_up"]
+
+#: the folder of the modules that hold numba kernels (their __pycache__ is numba's first choice)
+KERNEL_SOURCES = Path(__file__).resolve().parent / "surfaces"
+
+
+def user_cache_dir(environ: MutableMapping[str, str] = os.environ) -> Path:
+    """gscad's per-user cache folder: ``%LOCALAPPDATA%\\gscad`` (Windows), ``~/Library/Caches/gscad``
+    (macOS), else ``$XDG_CACHE_HOME/gscad`` or ``~/.cache/gscad``."""
+    home = Path(environ.get("HOME") or os.path.expanduser("~"))
+    if sys.platform == "win32":
+        return Path(environ.get("LOCALAPPDATA") or home / "AppData" / "Local") / "gscad"
+    if sys.platform == "darwin":
+        return home / "Library" / "Caches" / "gscad"
+    return Path(environ.get("XDG_CACHE_HOME") or home / ".cache") / "gscad"
+
+
+def _writable(folder: Path) -> bool:
+    """``folder`` is a writable folder, or its nearest existing parent is one (so it can be created)."""
+    existing = folder
+    while not existing.exists():
+        if existing.parent == existing:
+            return False
+        existing = existing.parent
+    return existing.is_dir() and os.access(existing, os.W_OK | os.X_OK)
+
+
+def _private(folder: Path) -> bool:
+    """``folder`` (in a shared temporary directory) is absent, or a folder of this user that nobody else
+    may write: a cache another user could fill would run their code."""
+    if not folder.exists():
+        return True
+    if not hasattr(os, "getuid"):  # pragma: no cover - Windows: the temporary folder is per user
+        return folder.is_dir()
+    st = folder.stat()
+    return folder.is_dir() and not folder.is_symlink() and st.st_uid == os.getuid() and not st.st_mode & 0o022
+
+
+def cache_dir_for(source_dir: Path = KERNEL_SOURCES,
+                  environ: MutableMapping[str, str] = os.environ) -> Optional[Path]:
+    """The ``NUMBA_CACHE_DIR`` gscad sets, or None to leave numba's own choice (``NUMBA_CACHE_DIR`` set
+    by the user, or ``source_dir/__pycache__`` writable)."""
+    if environ.get("NUMBA_CACHE_DIR") or _writable(source_dir / "__pycache__"):
+        return None
+    user = user_cache_dir(environ) / "numba"
+    if _writable(user):
+        return user
+    tag = os.getuid() if hasattr(os, "getuid") else environ.get("USERNAME", "user")
+    import tempfile
+
+    tmp = Path(tempfile.gettempdir()) / f"gscad-numba-{tag}"
+    if _writable(tmp) and _private(tmp):
+        tmp.mkdir(mode=0o700, exist_ok=True)
+        return tmp
+    return None
+
+
+def configure_cache(source_dir: Path = KERNEL_SOURCES,
+                    environ: MutableMapping[str, str] = os.environ) -> Optional[Path]:
+    """Set ``NUMBA_CACHE_DIR`` (see the module's text) when numba could not cache beside the source;
+    returns the folder set, or None. Also sets numba's config when numba is already imported."""
+    folder = cache_dir_for(source_dir, environ)
+    if folder is not None:
+        environ["NUMBA_CACHE_DIR"] = str(folder)
+        config = sys.modules.get("numba.core.config")
+        if config is not None:
+            config.CACHE_DIR = str(folder)
+    return folder
+
+
+def warm_up() -> dict[str, tuple[str, int, int]]:
+    """Compile every kernel for the argument types gscad passes (or load them from the cache).
+
+    Returns {kernel name: (cache folder, cache hits, cache misses)}: misses are the signatures compiled
+    and written to the cache now.
+    """
+    import numpy as np
+
+    from gscad.surfaces import _bspline
+
+    knots = np.array([0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
+    grid = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0), indexing="ij"), axis=-1)
+    poles = np.concatenate([grid, np.zeros((5, 5, 1)), np.ones((5, 5, 1))], axis=-1)  # (5, 5, 4) x, y, z, w
+    u = np.linspace(0.0, 1.0, 7)
+    frozen = u.copy()
+    frozen.setflags(write=False)  # read-only parameters (broadcast views) are another signature
+    for rational in (False, True):
+        form = _bspline.PowerForm(poles, knots, knots, 3, 3, rational)
+        for t in (u, frozen):
+            form.points(t, t)
+            form.derivatives(t, t, 2)
+    out = {}
+    for name in ("_point_kernel", "_power_kernel"):
+        stats = getattr(_bspline, name).stats
+        out[name] = (stats.cache_path, sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
+    return out
+
