@@ -105,8 +105,10 @@ class FairingReport:
 
 
 # ---------------------------------------------------------------------- the model
-def _dense_basis(knots: np.ndarray, degree: int, n_poles: int, t: np.ndarray) -> np.ndarray:
-    """(len(t), 3, n_poles): B-spline basis functions and their first two derivatives at t."""
+def _basis(knots: np.ndarray, degree: int, n_poles: int,
+           t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """B-spline basis functions and their first two derivatives at t (N,): (first (N,) int index of the
+    non-zero ones, their values (N, 3, p+1), the dense (N, 3, n_poles))."""
     span = _bspline.find_span(knots, degree, n_poles, t)
     ders = _bspline.basis_derivatives(knots, degree, span, t, 2)  # (N, 3, p+1)
     out = np.zeros((t.size, 3, n_poles))
@@ -114,7 +116,7 @@ def _dense_basis(knots: np.ndarray, degree: int, n_poles: int, t: np.ndarray) ->
     rows = np.arange(t.size)[:, None]
     for k in range(3):
         out[rows, k, cols] = ders[:, k, :]
-    return out
+    return np.ascontiguousarray(span - degree), np.ascontiguousarray(ders), out
 
 
 class _Model:
@@ -125,8 +127,8 @@ class _Model:
         nu, nv = surface.poles.shape[:2]
         p, q = surface.degrees
         self.su, self.sv = np.asarray(su, dtype=float), np.asarray(sv, dtype=float)
-        self.bu = _dense_basis(surface.uknots, p, nu, self.su)
-        self.bv = _dense_basis(surface.vknots, q, nv, self.sv)
+        self.iu0, self.bu_nz, self.bu = _basis(surface.uknots, p, nu, self.su)
+        self.iv0, self.bv_nz, self.bv = _basis(surface.vknots, q, nv, self.sv)
         self.w = np.asarray(surface.weights, dtype=float)
         self.rational = surface.is_rational
         self.p0 = np.asarray(surface.poles, dtype=float)
@@ -154,6 +156,16 @@ class _Model:
             }
         self.d0 = d0
         self.mu = np.zeros(self.a.shape)
+        # the compiled objective's constant arrays (gscad.surfaces._fairing_kernel)
+        if self.rational:
+            self._W = np.ascontiguousarray(np.stack([self.W[kl] for kl in _KL]))
+        else:  # the exact weights of a polynomial surface: the quotient rule is then the identity
+            self._W = np.zeros((6,) + self.a.shape)
+            self._W[0] = 1.0
+        self._d0b = np.ascontiguousarray(np.stack([d0[kl] for kl in ((2, 0), (1, 1), (0, 2))]))
+        self._bend = np.ascontiguousarray(np.stack([self.bend[kl] for kl in ((2, 0), (1, 1), (0, 2))]))
+        self._dirs_w = np.ascontiguousarray(self.dirs * self.w[free[:, 0], free[:, 1]][:, None])
+        self._free = np.ascontiguousarray(free, dtype=np.int64)
 
     def update_multipliers(self, d: np.ndarray, lam: float) -> None:
         """mu <- max(0, mu + lam g): the first-order multiplier update of the augmented Lagrangian."""
@@ -276,6 +288,19 @@ class _Model:
         return float(self.r_min * np.max(np.where(self.valid, kap, 0.0)))
 
     def objective(self, d: np.ndarray, lam: float) -> tuple[float, np.ndarray]:
+        """(f(d), grad f (m,)) of the module docstring for the penalty weight lam, by the compiled kernel
+        (gscad.surfaces._fairing_kernel; :meth:`reference_objective` is the same in numpy)."""
+        from gscad.surfaces._fairing_kernel import objective
+
+        grad = np.empty(len(self.free))
+        f = objective(np.ascontiguousarray(self.poles(d) * self.w[..., None]), self.iu0, self.bu_nz, self.iv0,
+                      self.bv_nz, self._W, self.s0, self._d0b, self.a, self.valid, self._bend, self.mu,
+                      float(lam), float(self.r_min), float(self.target), float(self.eps),
+                      1.0 / self.length**2, self._free, self._dirs_w, grad)
+        return f, grad
+
+    def reference_objective(self, d: np.ndarray, lam: float) -> tuple[float, np.ndarray]:
+        """:meth:`objective` by numpy array operations over the sample grid (the kernel's reference)."""
         S = self.derivatives(d)
         diff = S[(0, 0)] - self.s0
         dev = float(np.einsum("ab,abc,abc->", self.a, diff, diff)) / self.length**2

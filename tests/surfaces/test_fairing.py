@@ -97,6 +97,30 @@ def test_gradient_equals_finite_differences(kind):
     np.testing.assert_allclose(g, fd, atol=1e-6 * np.abs(g).max())
 
 
+@pytest.mark.parametrize("kind", ["freeform", "rational"])
+def test_compiled_objective_equals_numpy_reference(kind):
+    # the compiled kernel (one loop over the samples) against the numpy formulation of the same
+    # objective (tensor-product matrix products, fundamental forms by array operations), with the
+    # target at the median excess: half the samples penalised (gradient active), half not
+    srf = bump_surface() if kind == "freeform" else trimmed_sphere(3.0)
+    free = interior(srf)
+    u0, u1, v0, v1 = srf.bounds
+    model = _Model(
+        srf, free, np.linspace(u0, u1, 23), np.linspace(v0, v1, 17), R_MIN, 0.9, 0.2, smoothing=3.0
+    )
+    model.mu = np.random.default_rng(5).uniform(0, 5, model.a.shape)
+    d = np.random.default_rng(6).normal(scale=0.05, size=len(free))
+    for lam in (10.0, 1e4):
+        kap, _ = model.kappa(model.derivatives(d))
+        model.target = float(np.median((R_MIN * kap + model.mu / lam)[model.valid]))
+        excess = R_MIN * kap - model.target + model.mu / lam
+        assert np.any(excess[model.valid] > 0) and np.any(excess[model.valid] < 0)
+        f, g = model.objective(d, lam)
+        f_ref, g_ref = model.reference_objective(d, lam)
+        assert f == pytest.approx(f_ref, rel=1e-12)
+        np.testing.assert_allclose(g, g_ref, rtol=0, atol=1e-10 * np.abs(g_ref).max())
+
+
 def test_bump_becomes_compliant(faired):
     srf, new, rep = faired
     before = curvature_report(srf, TUBE, GFRP)
