@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +28,7 @@ else:  # pragma: no cover - Python 3.10
 __all__ = [
     "CutSpec", "BracingPattern", "tube_text", "SurfaceConfig", "DomainConfig", "MeshConfig", "GuidesConfig",
     "SearchConfig", "SectionConfig", "MaterialConfig", "FabricationConfig", "SnowConfig", "WindConfig", "LoadsConfig",
-    "AnalysisConfig", "OutputConfig", "DesignConfig", "load_config",
+    "AnalysisConfig", "OutputConfig", "DesignConfig", "load_config", "scheduler_address",
 ]
 
 
@@ -218,6 +219,9 @@ class SearchConfig(_Section):
     coverage: float = 0.999  #: fraction of the target's area the net must cover
     objective: str = "max_utilisation"  #: "max_utilisation", "total_length", "bar_count", "connector_count"
     structural: int = 0  #: re-rank the N best feasible trials by the structural checks (0 = keep the search's best)
+    #: Dask scheduler that runs the trials, "tcp://host:8786" (needs pip install 'gscad[dask]'); "" = this
+    #: machine, with ``workers`` processes. The table is the same either way.
+    scheduler: str = ""
 
 
 @dataclass
@@ -557,6 +561,19 @@ def _one_of(where: str, value: str, allowed: tuple[str, ...]) -> None:
         raise InputError(f"{where} = {value!r} must be one of {', '.join(allowed)}")
 
 
+_SCHEDULER = re.compile(r"^(?:(?:tcp|tls|ucx|ws|wss|inproc)://\S+|[A-Za-z0-9_.\-]+:\d+)$")
+
+
+def scheduler_address(value: Any, where: str = "search.scheduler") -> str:
+    """A Dask scheduler address, "tcp://host:8786" (also tls://, ucx://, ws://, wss://, inproc://, or
+    host:port), stripped; InputError naming ``where`` for anything else."""
+    text = value.strip() if isinstance(value, str) else None
+    if not text or not _SCHEDULER.match(text):
+        raise InputError(f"{where} = {value!r} must be a Dask scheduler address such as 'tcp://host:8786' "
+                         "(the address 'dask scheduler' prints), or unset to run the search on this machine")
+    return text
+
+
 def _check_values(cfg: DesignConfig) -> None:
     if cfg.mesh.pitch <= 0:
         raise InputError(f"mesh.pitch = {cfg.mesh.pitch:g} must be > 0 (pitch: the distance in m between "
@@ -579,6 +596,8 @@ def _check_values(cfg: DesignConfig) -> None:
         raise InputError("search.trials and search.workers must be >= 1")
     if cfg.search.structural < 0:
         raise InputError(f"search.structural = {cfg.search.structural} must be >= 0 (0 = no structural re-ranking)")
+    if cfg.search.scheduler != "":
+        scheduler_address(cfg.search.scheduler)
     if not 0 < cfg.search.coverage <= 1:
         raise InputError(f"search.coverage = {cfg.search.coverage:g} must be in (0, 1]")
     _one_of("search.objective", cfg.search.objective,

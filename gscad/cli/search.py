@@ -55,6 +55,8 @@ _HELP = {
     "guides": "Guide kinds, comma separated: geodesic, planar, vertical, iso (design file: guides.kind).",
     "progress": "Progress bar (default: when stderr is a terminal).",
     "workers": "Worker processes (design file: search.workers).",
+    "scheduler": "Run the trials on this Dask scheduler, e.g. tcp://host:8786 (pip install 'gscad[dask]'; "
+                 "design file: search.scheduler; default: this machine).",
     "u": "Range of O's u, LOW,HIGH (default: the middle half of the target).",
     "tube": "Tube DxT in mm, e.g. 41.7x3.5 (design file: section.tube).",
     "out": "Best grid JSON; the trial table (CSV) and figures (PNG) go next to it.",
@@ -77,6 +79,7 @@ def register(app: typer.Typer) -> None:
         trials: Optional[int] = typer.Option(None, "--trials", help=help_for(
             "Number of trials (scan + differential evolution).", "search.trials")),
         workers: Optional[int] = typer.Option(None, "--workers", help=_HELP["workers"]),
+        scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help=_HELP["scheduler"]),
         seed: Optional[int] = typer.Option(None, "--seed", help=help_for("Seed (same seed, same result).",
                                                                          "search.seed")),
         objective: Optional[str] = typer.Option(None, "--objective", help=_HELP["objective"]),
@@ -116,7 +119,8 @@ def register(app: typer.Typer) -> None:
             "surface.face": ("--face", face_value), "surface.units": ("--units", units_value),
             "domain.extend": ("--extend", extend), "domain.cut": ("--cut", parse_cut(cut)),
             "mesh.pitch": ("--pitch", pitch), "search.trials": ("--trials", trials), "search.seed": ("--seed", seed),
-            "search.workers": ("--workers", workers), "search.objective": ("--objective", objective),
+            "search.workers": ("--workers", workers), "search.scheduler": ("--scheduler", scheduler),
+            "search.objective": ("--objective", objective),
             "search.coverage": ("--coverage", None if coverage is None else coverage / 100.0),
             "mesh.shear_limit_deg": ("--shear-limit", locking), "section.tube": ("--tube", tube),
             "material.name": ("--material", material)})
@@ -136,7 +140,7 @@ def register(app: typer.Typer) -> None:
         res = search_guides(dom.domain, dom.cut, pitch, section, mat, space=space, coverage_min=coverage,
                             locking_angle=math.radians(locking), objective=cfg.search.objective,
                             trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers,
-                            progress=show, cutting=dom.cut)
+                            progress=show, cutting=dom.cut, scheduler=cfg.search.scheduler or None)
         typer.echo(f"surface: {file}")
         typer.echo(f"trials: {res.nfev} ({res.n_feasible} feasible) in {res.elapsed:.1f} s")
         typer.echo(res.message)

@@ -1,31 +1,43 @@
-"""The guide search's engine: trials evaluated in fixed-size batches through an executor.
+"""The guide search's engine: trials evaluated in fixed groups, the groups sent to workers in tasks.
 
-:class:`_Engine` sends batches of ``_BATCH`` trials (fixed, so that results are identical serially and in
-parallel) to any ``concurrent.futures.Executor`` or evaluates them in-process, caches the rows, keeps
-the table and the best row, reports progress (:class:`_Progress`) and stops on the budget or the
-callback (:class:`_Stop`). A process pool made by :func:`gscad.compass.search.search_guides` installs the
-problem once per worker (:func:`_worker_init`); an executor passed by the caller gets the payload with
-each batch (:func:`_run_batch` caches it per process by its token). The pool pickles these two
-functions by this module's path. Internal to :mod:`gscad.compass.search`.
+The trials of a phase (the scan, then each generation of the refinement) are split in order into groups
+of ``_BATCH`` trials: a group is the unit of arithmetic (:func:`gscad.compass._search_trials._evaluate`
+traces the guides of a group together), so a row depends only on its group, never on the executor or the
+number of workers. The groups of a phase are submitted at once, packed into tasks of one or more groups
+(:func:`_tasks`: one group per task, more when the phase has more than ``_TASKS_PER_WORKER`` groups per
+worker, so that a worker evaluates many trials per task); how they are packed is a scheduling detail that
+changes no row. Results are taken in order, group by group, so progress, the budget, the callback and
+Ctrl-C act after each group exactly as in-process.
+
+Runners: in-process (:func:`_run_here`), any ``concurrent.futures.Executor`` (:func:`_run_executor`; a
+pool made by :func:`gscad.compass.search.search_guides` installs the problem once per worker with
+:func:`_worker_init`, another executor gets the payload with each task) and a ``distributed.Client``
+(:func:`_run_dask`: the payload is scattered to every worker once; each worker process keeps the
+problem by its token). :class:`_Engine` keeps the table, the cache and the best row. The worker
+functions are pickled by this module's path. Internal to :mod:`gscad.compass.search`.
 """
 
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import time
-from concurrent.futures import Executor, Future
-from typing import Callable
+from collections import OrderedDict
+from concurrent.futures import Executor
+from typing import Any, Callable, Iterator
 
 from gscad.compass._search_trials import _evaluate, _Problem
 
-__all__: list[str] = []  # internal: _Engine, _Progress, _Stop, _worker_init, _run_batch, _BATCH
+__all__: list[str] = []  # internal: _Engine, _Progress, _Stop, _worker_init, _run_tasks, _BATCH
 
-_BATCH = 16  # trials per task; fixed so that results do not depend on the executor
+_BATCH = 16  # trials per group (the unit of arithmetic); fixed so that results do not depend on the executor
+_TASKS_PER_WORKER = 8  # a phase is sent in at most this many tasks per worker (more groups: several per task)
+_KEEP = 4  # problems a worker process keeps (searches sharing a cluster)
 
 
 # ---------------------------------------------------------------------------------------------- workers
-_WORKER: dict[str, _Problem] = {}
+_WORKER: "OrderedDict[str, _Problem]" = OrderedDict()
 
 
 def _worker_init(token: str, payload: dict) -> None:  # pragma: no cover - runs in the pool's processes
@@ -33,15 +45,59 @@ def _worker_init(token: str, payload: dict) -> None:  # pragma: no cover - runs 
     _WORKER[token] = _Problem(payload)
 
 
-def _run_batch(token: str, payload: dict | None, trials: list[tuple]) -> list[dict]:
-    """Evaluate a batch of trials in a worker (the problem is cached per process by its token)."""
+def _problem(token: str, payload: dict | None) -> _Problem:
+    """The problem of a search in this worker process, built from ``payload`` the first time."""
     prob = _WORKER.get(token)
     if prob is None:
         if payload is None:  # pragma: no cover - a pool without the initializer
             raise RuntimeError("search worker has no problem installed")
-        _WORKER.clear()
         prob = _WORKER[token] = _Problem(payload)
-    return _evaluate(prob, trials)
+        while len(_WORKER) > _KEEP:
+            _WORKER.popitem(last=False)
+    return prob
+
+
+def _run_tasks(token: str, payload: dict | None, groups: list[list[tuple]]) -> list[list[dict]]:
+    """Evaluate a task (groups of trials) in a worker: the rows of each group, group by group."""
+    prob = _problem(token, payload)
+    return [_evaluate(prob, g) for g in groups]
+
+
+def _tasks(groups: list[list[tuple]], workers: int) -> list[list[list[tuple]]]:
+    """Consecutive groups packed into tasks: one group each, or ceil(groups / (_TASKS_PER_WORKER x
+    workers)) each when a phase has more groups than that (fewer, longer tasks)."""
+    per = max(1, math.ceil(len(groups) / (_TASKS_PER_WORKER * max(int(workers), 1))))
+    return [groups[k:k + per] for k in range(0, len(groups), per)]
+
+
+def _run_here(problem: _Problem, groups: list[list[tuple]]) -> Iterator[list[dict]]:
+    """In-process evaluation, group by group."""
+    for g in groups:
+        yield _evaluate(problem, g)
+
+
+def _run_executor(executor: Executor, token: str, payload: dict | None, workers: int,
+                  groups: list[list[tuple]]) -> Iterator[list[dict]]:
+    """Every task of the phase submitted at once to a concurrent.futures Executor; rows in order."""
+    futures = [executor.submit(_run_tasks, token, payload, t) for t in _tasks(groups, workers)]
+    try:
+        for f in futures:
+            yield from f.result()
+    finally:  # done, an error, Ctrl-C or the consumer stopped (budget, callback): drop what is left
+        for f in futures:
+            f.cancel()
+
+
+def _run_dask(client: Any, token: str, payload: Any, workers: int,
+              groups: list[list[tuple]]) -> Iterator[list[dict]]:
+    """Every task of the phase submitted at once to a distributed.Client; ``payload`` is the scattered
+    payload (a dask Future, resolved on the worker); rows in order."""
+    futures = [client.submit(_run_tasks, token, payload, t, pure=False) for t in _tasks(groups, workers)]
+    try:
+        for f in futures:
+            yield from f.result()
+    finally:
+        client.cancel([f for f in futures if not f.done()])
 
 
 # ---------------------------------------------------------------------------------------------- engine
@@ -83,12 +139,13 @@ class _Stop(Exception):
 
 
 class _Engine:
-    """Evaluates trials through an executor in fixed-size batches, caches them and keeps the table."""
+    """Evaluates trials in fixed groups through a runner, caches them and keeps the table.
 
-    def __init__(self, problem: _Problem, token: str, executor: Executor | None, pool_owned: bool,
+    runner(groups) -> iterator of the rows of each group, in order (see the module's runners)."""
+
+    def __init__(self, problem: _Problem, runner: Callable[[list[list[tuple]]], Iterator[list[dict]]],
                  budget: int, progress: _Progress, callback: Callable | None) -> None:
-        self.problem, self.token, self.executor = problem, token, executor
-        self.pool_owned = pool_owned
+        self.problem, self.runner = problem, runner
         self.budget, self.progress, self.callback = budget, progress, callback
         self.rows: list[dict] = []
         self.cache: dict[tuple, dict] = {}
@@ -101,39 +158,27 @@ class _Engine:
 
     def evaluate(self, trials: list[tuple]) -> list[dict]:
         """Rows of the trials, in order; new ones are evaluated (as many as the budget allows)."""
-        todo = []
-        for t in trials:
-            if t not in self.cache and t not in todo:
-                todo.append(t)
+        todo = list(dict.fromkeys(t for t in trials if t not in self.cache))
         spare = self.budget - len(self.rows)
         if len(todo) > spare:
             todo = todo[:max(spare, 0)]
-        batches = [todo[k:k + _BATCH] for k in range(0, len(todo), _BATCH)]
-        if self.executor is None:
-            results = iter(_evaluate(self.problem, b) for b in batches)
-        else:
-            payload = None if self.pool_owned else self.problem.payload
-            futures: list[Future] = [self.executor.submit(_run_batch, self.token, payload, b)
-                                     for b in batches]
-            results = (f.result() for f in futures)
+        groups = [todo[k:k + _BATCH] for k in range(0, len(todo), _BATCH)]
+        results = self.runner(groups)
         try:
-            for batch, rows in zip(batches, results):
-                for t, r in zip(batch, rows):
+            for group, rows in zip(groups, results):
+                for t, r in zip(group, rows):
                     r["trial"] = len(self.rows)
                     r["phase"] = self.phase
                     self.rows.append(r)
                     self.cache[t] = r
                     if self._better(r):
                         self.best = r
-                self.progress.update(len(batch), self.best)
+                self.progress.update(len(group), self.best)
                 state = {"evaluations": len(self.rows), "best": self.best, "phase": self.phase}
                 if self.callback is not None and self.callback(state):
                     raise _Stop("stopped by the callback")
-        except BaseException:
-            if self.executor is not None:
-                for f in futures:
-                    f.cancel()
-            raise
+        finally:
+            results.close()  # cancels the tasks not yet taken
         missing = [t for t in trials if t not in self.cache]
         if missing:
             raise _Stop(f"the trial budget ({self.budget}) is spent")

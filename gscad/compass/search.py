@@ -19,20 +19,23 @@ Constraints: coverage >= ``coverage_min`` and |gamma| <= ``locking_angle``. The 
 among feasible trials; infeasible trials are ranked after every feasible one, by their coverage deficit
 (so the optimiser is pulled towards covering nets).
 
-Parallel evaluation: trials are evaluated in fixed-size batches through any
-``concurrent.futures.Executor`` (a process pool by default). Batches do not depend on the executor, so
-results are identical serially and in parallel. With dask::
+Parallel evaluation: the trials of each phase are split into fixed groups of 16 (the unit of
+arithmetic: a row depends only on its group), and the groups of a phase are sent at once to the workers,
+several groups per task when the phase is long (:mod:`gscad.compass._search_engine`). The groups do not
+depend on the executor, so the table is identical serially, with a process pool (the default), with any
+``concurrent.futures.Executor`` and on a Dask cluster (``pip install 'gscad[dask]'``)::
 
-    from dask.distributed import Client
-    client = Client("scheduler:8786")
-    res = search_guides(domain, cut, 1.0, tube, gfrp, trials=5000, executor=client.get_executor())
+    res = search_guides(domain, cut, 1.0, tube, gfrp, trials=5000, scheduler="tcp://scheduler:8786")
+
+(``scheduler`` also takes a ``distributed.Client``; the design file's ``[search] scheduler`` and
+``gscad search --scheduler`` reach it.) The workers need gscad installed, the same version.
 
 Speed. Each trial traces its guides with a batched fixed-step RK4 in (u, v) (all halves of a batch of
 16 trials together, step min(w/4, size/100)) and interpolates them by cubic Hermite pieces; the best
 guides are then built again with the exact :class:`~gscad.compass.guides.GuideCurves` constructors
 and measured again (``SearchResult.best``; the next best feasible trial is taken if that one is no
-longer feasible). The target samples and the domain are sent to each worker once (a pool made here) or
-with each batch (an executor you pass), never per trial.
+longer feasible). The target samples and the domain are sent to each worker once (a pool made here, or
+scattered on a Dask cluster) or with each task (an executor you pass), never per trial.
 
 Guide kinds: "geodesic", "planar" (normal sections through O), "vertical" (sections by vertical planes
 through O) and "iso" (the iso-parametric lines through O; no angles). The kind is one more search
@@ -57,13 +60,23 @@ import uuid
 import warnings
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from gscad._files import write_json, write_text
-from gscad.compass._search_engine import _BATCH, _Engine, _Progress, _Stop, _worker_init
+from gscad.compass._search_engine import (
+    _BATCH,
+    _Engine,
+    _Progress,
+    _run_dask,
+    _run_executor,
+    _run_here,
+    _Stop,
+    _worker_init,
+)
 from gscad.compass._search_trials import (  # noqa: F401 - _fast_guides is re-exported for the tests
     _blank_row,
     _fast_guides,
@@ -78,10 +91,11 @@ from gscad.compass._search_trials import (  # noqa: F401 - _fast_guides is re-ex
 from gscad.compass.grid import Grid
 from gscad.compass.guides import GuideCurves
 from gscad.compass.propagate import DEFAULT_LOCKING_ANGLE, compass_mesh
-from gscad.errors import GscadError, InputError
+from gscad.errors import GscadError, InputError, MissingExtraError
 
 __all__ = ["SearchSpace", "SearchResult", "search_guides", "evaluate_guides", "exact_guides", "OBJECTIVES",
-           "KINDS", "TABLE_COLUMNS", "worker_count", "FORCE_WORKERS_ENV"]
+           "KINDS", "TABLE_COLUMNS", "worker_count", "FORCE_WORKERS_ENV", "connect_scheduler",
+           "SCHEDULER_TIMEOUT"]
 
 log = logging.getLogger(__name__)
 
@@ -294,13 +308,50 @@ def worker_count(max_workers: int | None) -> int:
     return nw
 
 
+#: s to wait for a Dask scheduler to answer (and to have a worker) before giving up
+SCHEDULER_TIMEOUT = 10.0
+
+
+def connect_scheduler(scheduler: Any, timeout: float | None = None) -> tuple[Any, bool]:
+    """A ``distributed.Client`` for ``scheduler`` (an address "tcp://host:8786", or a Client, returned as
+    it is) and whether it was connected here (then the caller closes it).
+
+    Raises MissingExtraError without dask.distributed, InputError for a malformed address, a scheduler
+    that does not answer within ``timeout`` s (default ``SCHEDULER_TIMEOUT``) or one without workers."""
+    from gscad.config import scheduler_address
+
+    timeout = SCHEDULER_TIMEOUT if timeout is None else float(timeout)
+    try:
+        import distributed
+    except ImportError as exc:
+        raise MissingExtraError("distributed", "dask", "the guide search on a Dask cluster (scheduler)") from exc
+    if isinstance(scheduler, distributed.Client):
+        return scheduler, False
+    address = scheduler_address(scheduler, "scheduler")
+    try:
+        client = distributed.Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"the Dask scheduler {address} did not answer within {timeout:g} s ({exc}): start "
+                         f"it (dask scheduler) and its workers (dask worker {address}), check the host and "
+                         "port, or leave the scheduler unset (search.scheduler, --scheduler) to run the "
+                         "search on this machine") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout)
+    except (OSError, TimeoutError):
+        client.close()
+        raise InputError(f"the Dask scheduler {address} has no worker after {timeout:g} s: start some "
+                         f"(dask worker {address}, with gscad installed), or leave the scheduler unset "
+                         "(search.scheduler, --scheduler) to run the search on this machine") from None
+    return client, True
+
+
 def search_guides(domain, target, pitch: float, section, material, *, space: SearchSpace | None = None,
                   coverage_min: float = 0.999, locking_angle: float = DEFAULT_LOCKING_ANGLE,
                   objective: str | Mapping[str, float] = "max_utilisation", trials: int = 200,
                   seed: int | None = 0, executor: Executor | None = None, max_workers: int | None = None,
                   samples: int = 4000, scan_fraction: float = 0.3, term: str = "long",
                   progress: bool = False, callback: Callable[[dict], Any] | None = None,
-                  cutting: Any = None) -> SearchResult:
+                  cutting: Any = None, scheduler: Any = None) -> SearchResult:
     """Search the guide curves whose compass net covers the target with the best objective.
 
     Args:
@@ -335,6 +386,10 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
         cutting: the cutting surface (or Cut) that trims the best grid (``SearchResult.trimmed``);
             default: a Cut given as target (trimmed to its kept piece), or a cutting surface given as
             target; None with a Surface target.
+        scheduler: run the trials on a Dask cluster: the scheduler's address ("tcp://host:8786";
+            connected for this search, within ``SCHEDULER_TIMEOUT`` s, and closed after) or a
+            ``distributed.Client``; None or "" = this machine (``executor`` / ``max_workers``). Needs
+            ``pip install 'gscad[dask]'``; not together with ``executor``.
 
     Returns:
         SearchResult. success is False when no trial is feasible (the message gives the best coverage
@@ -400,14 +455,28 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
     # trials are evaluated on the domain rebuilt from its dict, in this process as in the workers, so that
     # serial and parallel runs do the same arithmetic; the best is rebuilt on the caller's domain
     token = uuid.uuid4().hex
-    owned = None
-    if executor is None:
+    owned = client = None
+    client_owned = False
+    if scheduler is not None and scheduler != "":
+        if executor is not None:
+            raise InputError("give either executor or scheduler, not both (scheduler runs the trials on a "
+                             "Dask cluster, executor on the concurrent.futures Executor you pass)")
+        client, client_owned = connect_scheduler(scheduler)
+        nw = max(1, sum(client.nthreads().values()))
+        shared = client.scatter(payload, broadcast=True)  # sent to every worker once
+        runner = partial(_run_dask, client, token, shared, nw)
+    elif executor is not None:
+        runner = partial(_run_executor, executor, token, payload, getattr(executor, "_max_workers", None)
+                         or os.cpu_count() or 1)
+    else:
         nw = worker_count(max_workers)
         if nw > 1:
             owned = ProcessPoolExecutor(max_workers=nw, initializer=_worker_init, initargs=(token, payload))
+            runner = partial(_run_executor, owned, token, None, nw)
+        else:
+            runner = partial(_run_here, problem)
     progress_bar = _Progress(trials, progress)
-    eng = _Engine(problem, token, executor if executor is not None else owned, owned is not None, trials,
-                  progress_bar, callback)
+    eng = _Engine(problem, runner, trials, progress_bar, callback)
     message, interrupted, stopped = "", False, False
     try:
         if not free:
@@ -456,6 +525,8 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
         progress_bar.close()
         if owned is not None:
             owned.shutdown(wait=not interrupted, cancel_futures=True)
+        if client_owned:
+            client.close()
     if cutting is None:  # a Cut trims by its kept piece(s); a cutting surface by its kept side
         cand = target if _is_cut(target) else getattr(target, "cutting", target)
         cutting = cand if hasattr(cand, "signed_distance") else None

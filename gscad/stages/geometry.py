@@ -111,7 +111,8 @@ def mesh(cfg: DesignConfig, dom: DomainResult, *, progress: bool = False) -> Mes
         dom.domain, dom.cut, cfg.mesh.pitch, cfg.tube, cfg.material.material,
         space=SearchSpace(kinds=(cfg.guides.kind,)), coverage_min=cfg.search.coverage,
         locking_angle=math.radians(cfg.mesh.shear_limit_deg), objective=cfg.search.objective,
-        trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers, progress=progress)
+        trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers, progress=progress,
+        scheduler=cfg.search.scheduler or None)
     if res.interrupted:  # Ctrl-C: the caller may write what was found (Design.run does)
         from gscad.errors import Interrupted
 
