@@ -34,8 +34,8 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
     nu, nv = Pw.shape[0], Pw.shape[1]
     Nu, Nv = iu0.shape[0], iv0.shape[0]
     p1, q1 = bu.shape[2], bv.shape[2]
-    # forward, first sum: T[k, a, j, c] = sum_r Bu_k(u_a)_r Pw[iu0_a + r, j, c]
-    T = np.zeros((3, Nu, nv, 3))
+    # forward, first sum: T[a, k, j, c] = sum_r Bu_k(u_a)_r Pw[iu0_a + r, j, c]
+    T = np.zeros((Nu, 3, nv, 3))
     for ia in range(Nu):
         i0 = iu0[ia]
         for k in range(3):
@@ -43,9 +43,9 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
                 f = bu[ia, k, r]
                 for j in range(nv):
                     for c in range(3):
-                        T[k, ia, j, c] += f * Pw[i0 + r, j, c]
-    GT = np.zeros((3, Nu, nv, 3))
-    A = np.empty((6, 3))
+                        T[ia, k, j, c] += f * Pw[i0 + r, j, c]
+    GT = np.zeros((Nu, 3, nv, 3))
+    A = np.empty((3, 3, 3))  # A[k, l, c], k + l <= 2
     S = np.empty((6, 3))
     g = np.empty((6, 3))
     gA = np.empty((6, 3))
@@ -53,27 +53,29 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
     bnd = 0.0
     viol = 0.0
     eps2 = eps * eps
-    ks = (0, 1, 0, 2, 1, 0)
-    ls = (0, 0, 1, 0, 1, 2)
     for ia in range(Nu):
         for ib in range(Nv):
             j0 = iv0[ib]
-            for n in range(6):  # second sum: A_kl = sum_s Bv_l(v_b)_s T[k, a, j0 + s]
-                k, l = ks[n], ls[n]
-                for c in range(3):
-                    x = 0.0
+            for k in range(3):  # second sum: A_kl = sum_s Bv_l(v_b)_s T[a, k, j0 + s]
+                for l in range(3 - k):
+                    x0 = x1 = x2 = 0.0
                     for s in range(q1):
-                        x += bv[ib, l, s] * T[k, ia, j0 + s, c]
-                    A[n, c] = x
+                        f = bv[ib, l, s]
+                        x0 += f * T[ia, k, j0 + s, 0]
+                        x1 += f * T[ia, k, j0 + s, 1]
+                        x2 += f * T[ia, k, j0 + s, 2]
+                    A[k, l, 0] = x0
+                    A[k, l, 1] = x1
+                    A[k, l, 2] = x2
             w, w10, w01 = W[0, ia, ib], W[1, ia, ib], W[2, ia, ib]
             w20, w11, w02 = W[3, ia, ib], W[4, ia, ib], W[5, ia, ib]
             for c in range(3):  # S = A / w and its derivatives (quotient rule)
-                S[0, c] = A[0, c] / w
-                S[1, c] = (A[1, c] - w10 * S[0, c]) / w
-                S[2, c] = (A[2, c] - w01 * S[0, c]) / w
-                S[3, c] = (A[3, c] - 2 * w10 * S[1, c] - w20 * S[0, c]) / w
-                S[4, c] = (A[4, c] - w10 * S[2, c] - w01 * S[1, c] - w11 * S[0, c]) / w
-                S[5, c] = (A[5, c] - 2 * w01 * S[2, c] - w02 * S[0, c]) / w
+                S[0, c] = A[0, 0, c] / w
+                S[1, c] = (A[1, 0, c] - w10 * S[0, c]) / w
+                S[2, c] = (A[0, 1, c] - w01 * S[0, c]) / w
+                S[3, c] = (A[2, 0, c] - 2 * w10 * S[1, c] - w20 * S[0, c]) / w
+                S[4, c] = (A[1, 1, c] - w10 * S[2, c] - w01 * S[1, c] - w11 * S[0, c]) / w
+                S[5, c] = (A[0, 2, c] - 2 * w01 * S[2, c] - w02 * S[0, c]) / w
             aw = a[ia, ib]
             for c in range(3):  # deviation and thin-plate terms
                 df = S[0, c] - s0[ia, ib, c]
@@ -99,7 +101,8 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
                 Nt = S[5, 0] * mx + S[5, 1] * my + S[5, 2] * mz
                 numH = E * Nt - 2 * F * Mt + G * Lt
                 numK = Lt * Nt - Mt * Mt
-                W15 = W2**1.5
+                sq = math.sqrt(W2)
+                W15 = W2 * sq
                 H = numH / (2 * W15)
                 K = numK / (W2 * W2)
                 r1 = math.sqrt(H * H + eps2)
@@ -112,7 +115,7 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
                     gK = gk * (-0.5 / r2) if H * H - K > 0 else 0.0
                     g_numH = gH / (2 * W15)
                     g_numK = gK / (W2 * W2)
-                    gW2 = gH * numH * (-0.75) / W2**2.5 - 2 * gK * numK / W2**3
+                    gW2 = gH * numH * (-0.75) / (W2 * W2 * sq) - 2 * gK * numK / (W2 * W2 * W2)
                     gE, gF, gG = g_numH * Nt, -2 * g_numH * Mt, g_numH * Lt
                     gLt = g_numH * G + g_numK * Nt
                     gMt = -2 * g_numH * F - 2 * g_numK * Mt
@@ -151,12 +154,20 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
                 gA[1, c] = g[1, c] / w
                 g[0, c] -= w10 * gA[1, c]
                 gA[0, c] = g[0, c] / w
-            for n in range(6):  # reverse of the second sum
-                k, l = ks[n], ls[n]
-                for s in range(q1):
-                    f = bv[ib, l, s]
-                    for c in range(3):
-                        GT[k, ia, j0 + s, c] += f * gA[n, c]
+                A[0, 0, c] = gA[0, c]  # A now holds the gradients w.r.t. A, as A[k, l, c]
+                A[1, 0, c] = gA[1, c]
+                A[0, 1, c] = gA[2, c]
+                A[2, 0, c] = gA[3, c]
+                A[1, 1, c] = gA[4, c]
+                A[0, 2, c] = gA[5, c]
+            for k in range(3):  # reverse of the second sum
+                for l in range(3 - k):
+                    y0, y1, y2 = A[k, l, 0], A[k, l, 1], A[k, l, 2]
+                    for s in range(q1):
+                        f = bv[ib, l, s]
+                        GT[ia, k, j0 + s, 0] += f * y0
+                        GT[ia, k, j0 + s, 1] += f * y1
+                        GT[ia, k, j0 + s, 2] += f * y2
     gP = np.zeros((nu, nv, 3))  # reverse of the first sum
     for ia in range(Nu):
         i0 = iu0[ia]
@@ -165,7 +176,7 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
                 f = bu[ia, k, r]
                 for j in range(nv):
                     for c in range(3):
-                        gP[i0 + r, j, c] += f * GT[k, ia, j, c]
+                        gP[i0 + r, j, c] += f * GT[ia, k, j, c]
     for m in range(free.shape[0]):
         i, j = free[m, 0], free[m, 1]
         grad[m] = gP[i, j, 0] * dirs_w[m, 0] + gP[i, j, 1] * dirs_w[m, 1] + gP[i, j, 2] * dirs_w[m, 2]
