@@ -49,7 +49,8 @@ def bench_commands(repeat: int) -> None:
         print(f"{name}: {statistics.median(ts):.3f} s (median of {repeat}; min {min(ts):.3f}, max {max(ts):.3f})")
     for name, ts in times.items():
         if name != "import_numpy":
-            print(f"ratio: {name} / import_numpy = {statistics.median(ts) / base:.2f} (target for gscad_help: <= 2)")
+            target = " (target: <= 2)" if name == "gscad_help" else ""
+            print(f"ratio: {name} / import_numpy = {statistics.median(ts) / base:.2f}{target}")
 
 
 def bench_kernels() -> None:

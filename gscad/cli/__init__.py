@@ -16,8 +16,11 @@ import typer
 from gscad import __version__
 from gscad.errors import GscadError
 
+# --help of a group not given: False, not typer's None, which it would check with pydantic (0.3 s of start-up)
+_UNSET_HELP = {"help": False, "surface": {"help": False}}
 app = typer.Typer(name="gscad", help="From freeform shape to elastic gridshell.", no_args_is_help=True,
-                  add_completion=False, pretty_exceptions_enable=False)
+                  add_completion=False, pretty_exceptions_enable=False,
+                  context_settings={"default_map": _UNSET_HELP})
 
 
 def _version(value: bool) -> None:
