@@ -111,3 +111,45 @@ def test_the_structural_choice_keeps_the_largest_margin(trimmed_face):
     assert stages.check_margin(choice.analysis) == choice.table[0]["margin"]
     assert choice.mesh.search is searched.search and choice.fabrication.fabrication.trimmed is choice.mesh.trimmed
     assert len(choice.analysis.nonlinear) == (1 if choice.analysis.checks.buckling_factor is not None else 0)
+
+
+def test_the_rejected_candidates_could_not_have_been_kept(trimmed_face, monkeypatch):
+    # choose_guides rejects a candidate when the bound of its margin known after the erection (erection
+    # stress, deviation: erection_margin) does not beat the best so far. Every bound must be >= the
+    # candidate's full margin; and with the tightest bound (the full margin itself, so that the later,
+    # worse candidates are rejected) the kept candidate is the one checking every candidate in full keeps
+    from types import SimpleNamespace
+
+    from gscad.compass._search_trials import exact_guides
+    from gscad.stages import structure
+    from gscad.stages.geometry import mesh_guides
+
+    surface, _ = trimmed_face
+    cfg = _config(domain={"cut": "z=4"}, guides={"mode": "search"}, mesh={"pitch": 2.0},
+                  search={"trials": 12, "workers": 1, "structural": 4}, analysis={"nonlinear_factors": []})
+    dom = stages.domain(cfg, stages.shape(cfg, surface))
+    searched = stages.mesh(cfg, dom)
+    feasible = sorted((r for r in searched.search.rows() if r["feasible"]), key=lambda r: (r["score"], r["trial"]))
+    full = []
+    for r in feasible[:cfg.search.structural]:
+        meshed = mesh_guides(cfg, dom, exact_guides(dom.domain, r["u"], r["v"], r["angle"], r["crossing"],
+                                                    r["kind"]))
+        analysed = stages.analyse(cfg, meshed.trimmed, stages.fabricate(cfg, meshed.trimmed), nonlinear=False)
+        margin = stages.check_margin(analysed)
+        assert structure.erection_margin(cfg, analysed) >= margin - 1e-12
+        full.append((int(r["trial"]), margin))
+    kept = max(enumerate(full), key=lambda km: (round(km[1][1] / structure.MARGIN_RESOLUTION), -km[0]))[1]
+
+    def tight(cfg, result, design_surface=None):
+        checks = structure._checks(cfg, result.model, result.erected, result.loads, result.span, design_surface)
+        return stages.check_margin(SimpleNamespace(erected=result.erected, checks=checks))
+
+    monkeypatch.setattr(structure, "erection_margin", tight)
+    choice = stages.choose_guides(cfg, dom, searched)
+    assert choice.table[0]["trial"] == kept[0] and choice.table[0]["margin"] == pytest.approx(kept[1], rel=1e-9)
+    rejected = [t for t in choice.table if "rejected" in t]
+    assert rejected  # the later, worse candidates
+    margins = dict(full)
+    for t in rejected:
+        assert t["margin"] is None and t["margin_at_most"] == pytest.approx(margins[t["trial"]], rel=1e-9)
+        assert round(t["margin_at_most"] / structure.MARGIN_RESOLUTION) <= round(kept[1] / structure.MARGIN_RESOLUTION)

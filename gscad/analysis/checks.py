@@ -347,8 +347,10 @@ def check(
         sls = [c for c in loads.combinations if c.limit_state == "SLS"]
         name = ratio_combination or (sls[0].name if sls else loads.combinations[0].name)
         inc = loads.forces(name) - erected.external_loads
-        ratio = stiffness_ratio(model, erected, inc, crossings=crossings)
-        cratio = stiffness_ratio(model, erected, inc, crossings=crossings, measure="compliance")
+        f = fr._load_vector(frame, inc)
+        u = np.zeros(frame.ndof)
+        u[free] = lu.solve(f[free])  # the braced frame of the checks, factored above
+        ratio, cratio = _stiffness_ratios(model, erected, inc, fr._result(frame, K, u, f), crossings)
     return Checks(erection_stress_max=erected.stress_max, erection_allowable=mat.allowable("long"),
                   load_allowable=mat.allowable("short"), deflection_limit=limit,
                   min_buckling_factor=float(min_buckling_factor), combinations=results, stiffness_ratio=ratio,
@@ -410,13 +412,22 @@ def stiffness_ratio(model: StructuralModel, erected: ErectedShape, loads: np.nda
     if measure not in ("max", "compliance"):
         raise InputError(f"measure {measure!r} must be 'max' or 'compliance'")
     f = np.asarray(loads, dtype=float)
-    b = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings), f)
-    u = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=False), f)
-    if measure == "max":
-        num, den = u.max_displacement, b.max_displacement
-    else:
-        num, den = float(np.sum(f * u.displacement)), float(np.sum(f * b.displacement))
-    return num / den if den > 0 else math.inf
+    braced = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings), f)
+    ratios = _stiffness_ratios(model, erected, f, braced, crossings)
+    return ratios[0] if measure == "max" else ratios[1]
+
+
+def _stiffness_ratios(model: StructuralModel, erected: ErectedShape, loads: np.ndarray,
+                      braced: fr.FrameResult, crossings: str) -> tuple[float, float]:
+    """(max-displacement ratio, compliance ratio) of :func:`stiffness_ratio`, from the braced frame's
+    solution ``braced`` under ``loads`` (n, 3); the unbraced frame is built and solved here."""
+    b = braced
+    u = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=False), loads)
+    out = []
+    for num, den in ((u.max_displacement, b.max_displacement),
+                     (float(np.sum(loads * u.displacement)), float(np.sum(loads * b.displacement)))):
+        out.append(num / den if den > 0 else math.inf)
+    return out[0], out[1]
 
 
 def nonlinear_response(model: StructuralModel, erected: ErectedShape, loads: np.ndarray, **kw) -> ErectedShape:

@@ -184,12 +184,52 @@ class Frame:
         return self._assemble(self._condensed_stiffness(), R)
 
     def geometric_stiffness(self, N: np.ndarray, free_only: bool = False) -> sp.spmatrix:
-        """Geometric stiffness of axial forces N (E,), N tension +: (ndof, ndof) CSR, or the free block CSC."""
+        """Geometric stiffness of axial forces N (E,), N tension +: (ndof, ndof) CSR, or the free block CSC.
+
+        K_G is linear in N (the condensation maps come from the elastic stiffness), so the global entries
+        of every element's K_G per unit force are assembled once per frame (:meth:`_unit_geometric`) and
+        each call only scales and sums them: one bincount instead of the 12 x 12 condensation, rotation
+        and COO assembly of every element (a buckling check calls this once per combination).
+        """
+        N = np.asarray(N, dtype=float)
+        if N.shape != (len(self.elements),):
+            raise InputError(f"N must give one axial force per frame element ({len(self.elements)})")
+        values, slot, element, indices, indptr, n = self._unit_geometric(free_only)
+        data = np.bincount(slot, weights=values * N[element], minlength=len(indices))
+        if free_only:
+            return sp.csc_matrix((data, indices, indptr), shape=(n, n))
+        return sp.csc_matrix((data, indices, indptr), shape=(n, n)).tocsr()
+
+    def _unit_geometric(self, free_only: bool):
+        """The global K_G entries per unit axial force (cached per frame and ``free_only``): (values (m,),
+        their slot in the CSC data (m,), their element (m,), CSC indices, indptr, size)."""
+        key = "_unit_geometric_free" if free_only else "_unit_geometric_all"
+        cache = self.__dict__.get(key)
+        if cache is not None:
+            return cache
         L, R = self._geometry()
         if "_condense_maps" not in self.__dict__:
             self._condensed_stiffness()
-        _, g = self._condense(None, self.local_geometric(L, np.asarray(N, dtype=float)))
-        return self._assemble(g, R, free_only)
+        _, g = self._condense(None, self.local_geometric(L, np.ones(len(L))))
+        g = _rotate_to_global(g, R)
+        d, n = self.dofs, self.ndof
+        if free_only:
+            index = -np.ones(self.ndof, dtype=np.int64)
+            index[self.free] = np.arange(int(self.free.sum()))
+            d, n = np.where(d >= 0, index[np.maximum(d, 0)], -1), int(self.free.sum())
+        keep = d >= 0
+        mask = keep[:, :, None] & keep[:, None, :]
+        rows = np.broadcast_to(d[:, :, None], g.shape)[mask]
+        cols = np.broadcast_to(d[:, None, :], g.shape)[mask]
+        element = np.broadcast_to(np.arange(len(g))[:, None, None], g.shape)[mask]
+        # CSC order: by column, then row; the slot of each entry is its (column, row) pair's rank
+        pairs, slot = np.unique(cols.astype(np.int64) * n + rows, return_inverse=True)
+        indices = (pairs % n).astype(np.int32)
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(pairs // n, minlength=n), out=indptr[1:])
+        cache = (g[mask], np.asarray(slot).reshape(-1), element, indices, indptr.astype(np.int32), n)
+        self.__dict__[key] = cache
+        return cache
 
     def element_end_forces(self, u: np.ndarray) -> np.ndarray:
         """(E, 12) local end forces of displacement vector u (ndof,)."""

@@ -10,6 +10,7 @@ import math
 import warnings
 from typing import TYPE_CHECKING, Any, Optional, Sequence
 
+from gscad._progress import Progress, prefixed as _prefixed, relax_progress, say
 from gscad.config import DesignConfig
 from gscad.errors import GscadError, InputError, MeshingError
 from gscad.stages.results import AnalysisResult, DomainResult, FabricationResult, MeshResult, StructuralChoice
@@ -20,8 +21,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from gscad.fabrication.bracing import Bracing
     from gscad.surfaces.surface import Surface
 
-__all__ = ["fabricate", "analyse", "choose_guides", "check_margin", "nonlinear_path", "unbraced_cut_cells",
-           "trimmed_span"]
+__all__ = ["fabricate", "analyse", "choose_guides", "check_margin", "erection_margin", "nonlinear_path",
+           "unbraced_cut_cells", "trimmed_span"]
 
 
 def fabricate(cfg: DesignConfig, trimmed: "TrimmedGrid") -> FabricationResult:
@@ -74,7 +75,7 @@ def _checks(cfg: DesignConfig, model: "StructuralModel", erected: Any, loads: An
 
 def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult, *,
             design_surface: Optional["Surface"] = None, nonlinear: bool = True,
-            progress: bool = False) -> AnalysisResult:
+            progress: Progress = False) -> AnalysisResult:
     """The structural model of what is built, its erection (dynamic relaxation), the Eurocode loads
     and the checks (``[analysis]``, ``[loads]``, ``[section]``, ``[material]``).
 
@@ -86,7 +87,21 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
     member is a chain of the grid nodes it joins, pinned there with the bars.
     The deflection limit is ``trimmed_span(trimmed) / analysis.deflection_limit``, the deviation limit
     (of the erected nodes from ``design_surface``, the surface built) ``... / analysis.deviation_limit``.
+    ``progress``: True (lines on stderr) or a callable taking each line (see :mod:`gscad._progress`).
     """
+    result = _erect(cfg, trimmed, built, progress)
+    if result.erected.converged:
+        say(progress, "structural checks (every load combination, buckling)")
+        result.checks = _checks(cfg, result.model, result.erected, result.loads, result.span, design_surface)
+        if nonlinear:
+            say(progress, "nonlinear response of the governing buckling combination")
+            result.nonlinear = nonlinear_path(result, cfg.analysis.nonlinear_factors)
+    return result
+
+
+def _erect(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
+           progress: Progress = False) -> AnalysisResult:
+    """The first half of :func:`analyse`: the model, its erection and the loads (no checks yet)."""
     from gscad.analysis import StructuralModel, eurocode_loads, relax
 
     a, material = cfg.analysis, cfg.material.material
@@ -106,21 +121,17 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
     if unbraced or missing:
         warnings.warn(f"the structural model differs from the built bracing: {len(unbraced)} side(s) of the "
                       f"cut cells along the outline unbraced, {len(missing)} built member(s) not analysed "
-                      f"({', '.join(missing[:4])}: they end at a free corner the model prunes)", stacklevel=2)
-    erected = relax(model, self_weight=True, progress=progress or None)
+                      f"({', '.join(missing[:4])}: they end at a free corner the model prunes)", stacklevel=3)
+    say(progress, f"erection of {model.n_nodes} nodes, {model.n_elements} elements")
+    erected = relax(model, self_weight=True, progress=relax_progress(progress))
     snow, wind = cfg.loads.snow, cfg.loads.wind
     loads = eurocode_loads(
         model, sk=None if snow is None else snow.sk * 1e3 * snow.exposure * snow.thermal,
         vb=None if wind is None else wind.vb, terrain="III" if wind is None else wind.terrain,
         connector_mass=built.connector_mass, cladding=cfg.loads.cladding, nodes=erected.nodes)
     span = trimmed_span(trimmed)
-    limit = span / a.deflection_limit
-    result = AnalysisResult(model, erected, loads, None, [], unbraced, missing, outline, span, limit)
-    if erected.converged:
-        result.checks = _checks(cfg, model, erected, loads, span, design_surface)
-        if nonlinear:
-            result.nonlinear = nonlinear_path(result, a.nonlinear_factors)
-    return result
+    return AnalysisResult(model, erected, loads, None, [], unbraced, missing, outline, span,
+                          span / a.deflection_limit)
 
 
 #: resolution at which choose_guides compares the candidates' margins: round-off, BLAS kernels or solver
@@ -129,7 +140,7 @@ MARGIN_RESOLUTION = 1e-3
 
 
 def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
-                  design_surface: Optional["Surface"] = None, progress: bool = False) -> StructuralChoice:
+                  design_surface: Optional["Surface"] = None, progress: Progress = False) -> StructuralChoice:
     """Analyse the ``search.structural`` best feasible trials of the search (by its objective) and keep
     the one whose worst check has the largest margin (see :func:`check_margin`), the margins compared at
     :data:`MARGIN_RESOLUTION` (ties: the trial the search ranked first).
@@ -138,36 +149,66 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
     of a lattice shell depends on how its bars cross the flattest, most loaded parts, which that
     objective does not see, so a few candidates are checked in full. A candidate that cannot be built
     or erected is listed with its error and skipped.
+
+    Clear losers are rejected before the full checks: once erected, a candidate's margin is at most
+    that of its erection stress and of its deviation from the design (:func:`erection_margin`, two of
+    the terms of :func:`check_margin`); when that bound does not beat the best margin so far (at the
+    resolution), the candidate cannot be kept, and its row gives ``margin_at_most`` instead of a margin.
+    The kept candidate is the one a full check of every candidate would keep.
     """
     from gscad.compass._search_trials import exact_guides
     from gscad.stages.geometry import mesh_guides
 
     rows = sorted((r for r in searched.search.rows() if r["feasible"]), key=lambda r: (r["score"], r["trial"]))
     best, best_margin, table, seen = None, -math.inf, [], set()
+    chosen_by_search = searched.search.x or {}
+    wanted = cfg.search.structural
     for r in rows:
-        if len(table) >= cfg.search.structural:
+        if len(table) >= wanted:
             break
         key = (round(r["u"], 6), round(r["v"], 6), round(r["angle"], 6), round(r["crossing"], 6), r["kind"])
         if key in seen:
             continue
         seen.add(key)
+        head = f"structural choice: candidate {len(table) + 1}/{wanted} (trial {int(r['trial'])})"
+        say(progress, f"{head}: guides, net, fabrication")
         try:
-            guides = exact_guides(dom.domain, r["u"], r["v"], r["angle"], r["crossing"], r["kind"])
+            if r["trial"] == chosen_by_search.get("trial") and searched.guides is not None:
+                guides = searched.guides  # the search rebuilt this trial's exact guides already
+            else:
+                guides = exact_guides(dom.domain, r["u"], r["v"], r["angle"], r["crossing"], r["kind"])
             meshed = mesh_guides(cfg, dom, guides, search=searched.search)
             if not meshed.metrics.get("feasible"):
                 continue
             built = fabricate(cfg, meshed.trimmed)
-            analysed = analyse(cfg, meshed.trimmed, built, design_surface=design_surface, nonlinear=False,
-                               progress=progress)
+            analysed = _erect(cfg, meshed.trimmed, built, _prefixed(progress, head))
         except GscadError as exc:
             table.append({"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
                           "error": str(exc)})
             continue
+        e = analysed.erected
+        row = {"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
+               "passed": False, "erection_stress_max_Pa": e.stress_max, "buckling_factor": None}
+        if e.converged and best is not None:
+            bound = erection_margin(cfg, analysed, design_surface)
+            if round(bound / MARGIN_RESOLUTION) <= round(best_margin / MARGIN_RESOLUTION):
+                say(progress, f"{head}: rejected, margin at most {bound:.3f} (best {best_margin:.3f})")
+                table.append(row | {"margin_at_most": bound,
+                                    "rejected": f"margin at most {bound:.4g} from the erection stress and the "
+                                                f"deviation, not above the best {best_margin:.4g}"})
+                continue
+        if e.converged:
+            say(progress, f"{head}: structural checks")
+            try:
+                analysed.checks = _checks(cfg, analysed.model, e, analysed.loads, analysed.span, design_surface)
+            except GscadError as exc:
+                table.append({"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
+                              "error": str(exc)})
+                continue
         margin = check_margin(analysed)
-        ch, e = analysed.checks, analysed.erected
-        row = {"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": margin,
-               "passed": bool(ch is not None and ch.passed), "erection_stress_max_Pa": e.stress_max,
-               "buckling_factor": None if ch is None else ch.buckling_factor}
+        ch = analysed.checks
+        row.update(margin=margin, passed=bool(ch is not None and ch.passed),
+                   buckling_factor=None if ch is None else ch.buckling_factor)
         table.append(row)
         # margins compared at MARGIN_RESOLUTION (an erection converged on another machine differs far below
         # it); equal margins keep the trial the search ranked first
@@ -178,8 +219,29 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
                            "search.structural or check the supports")
     row, meshed, built, analysed = best
     if analysed.checks is not None:
+        say(progress, "structural choice: nonlinear response of the kept candidate")
         analysed.nonlinear = nonlinear_path(analysed, cfg.analysis.nonlinear_factors)
     return StructuralChoice(meshed, built, analysed, [row] + [t for t in table if t is not row])
+
+
+def erection_margin(cfg: DesignConfig, result: AnalysisResult, design_surface: Optional["Surface"] = None) -> float:
+    """An upper bound of :func:`check_margin` known once the design is erected, before its load cases:
+    the smaller of allowable (long term) / erection stress and deviation limit / largest deviation of
+    the erected nodes from ``design_surface`` (the two items of gscad.analysis.check, computed the same
+    way). -inf when the erection did not converge."""
+    import numpy as np
+
+    from gscad.analysis.checks import design_deviation
+
+    e, model = result.erected, result.model
+    if not e.converged:
+        return -math.inf
+    used = np.zeros(model.n_nodes, dtype=bool)
+    used[model.elements[e.active].ravel()] = True
+    deviation = float(design_deviation(model, e, design_surface)[used].max())
+    limit = result.span / cfg.analysis.deviation_limit
+    return float(min(model.material.allowable("long") / max(e.stress_max, 1e-300),
+                     limit / max(deviation, 1e-300)))
 
 
 def nonlinear_path(result: Any, factors: Sequence[float]) -> list[dict]:
