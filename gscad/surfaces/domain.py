@@ -8,6 +8,7 @@ exact section of the domain by the cutting surface.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Iterable
@@ -20,7 +21,7 @@ from OCP.BRepTools import BRepTools
 from OCP.gp import gp_Pnt2d
 from OCP.IntTools import IntTools_FClass2d
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_IN, TopAbs_ON, TopAbs_OUT
-from OCP.TopoDS import TopoDS_Face
+from OCP.TopoDS import TopoDS, TopoDS_Face
 
 from gscad import _occ
 from gscad.errors import GeometryError, InputError
@@ -166,10 +167,8 @@ class Cut:
     Attributes:
         domain: the domain Surface (domainSrf).
         cutting: the Plane or SurfaceCut (cuttingSrf).
-        face: the kept part of the domain (gsSrf) as a trimmed build123d Face; a build123d Compound
-            of faces when the kept part has several pieces (then see ``faces``).
-        faces: the kept pieces, list of build123d Faces.
-        outline_edges: the section curves (support outline) as build123d Edges, in chain order.
+        face_shapes: the kept pieces of the domain (gsSrf), list of trimmed TopoDS_Faces.
+        edge_shapes: the section curves (support outline), list of TopoDS_Edges in chain order.
             They are OCC's approximations of the exact intersection (tolerance in
             ``outline_tolerance``); ``outline_points`` are exact.
         outline_points: (n, 3) float, m: points along the outline, in order, spaced about
@@ -182,18 +181,18 @@ class Cut:
         outline_tolerance: largest OCC tolerance of the outline edges, m.
         spacing: the outline point spacing used, m.
         keep: the ``keep`` option of :func:`cut`.
-        dropped: the pieces on the kept side that ``keep`` left out (build123d Faces).
+        dropped_shapes: the pieces on the kept side that ``keep`` left out (TopoDS_Faces).
 
-    The build123d objects held here (``face``, ``faces``, ``outline_edges``, ``dropped``) are gscad's
-    own data, in metres; :meth:`to_build123d` gives the kept part and its outline in millimetres
-    (build123d's convention) or any ``unit``.
+    The same as build123d objects, made on first use (importing build123d takes seconds): ``face``,
+    ``faces``, ``outline_edges``, ``dropped``. They are gscad's own data, in metres;
+    :meth:`to_build123d` gives the kept part and its outline in millimetres (build123d's convention)
+    or any ``unit``.
     """
 
     domain: Surface
     cutting: Plane | SurfaceCut
-    face: Any
-    faces: list
-    outline_edges: list
+    face_shapes: list
+    edge_shapes: list
     outline_points: np.ndarray
     outline_uv: np.ndarray
     outline_part: np.ndarray
@@ -202,7 +201,36 @@ class Cut:
     outline_tolerance: float = 0.0
     spacing: float | None = None
     keep: Any = "all"
-    dropped: list = field(default_factory=list)
+    dropped_shapes: list = field(default_factory=list)
+
+    @functools.cached_property
+    def faces(self) -> list:
+        """The kept pieces, list of build123d Faces."""
+        import build123d
+
+        return [build123d.Face(f) for f in self.face_shapes]
+
+    @functools.cached_property
+    def face(self) -> Any:
+        """The kept part (gsSrf) as a trimmed build123d Face; a build123d Compound of faces when the
+        kept part has several pieces (then see ``faces``)."""
+        import build123d
+
+        return self.faces[0] if len(self.faces) == 1 else build123d.Compound(self.faces)
+
+    @functools.cached_property
+    def outline_edges(self) -> list:
+        """The support outline as build123d Edges, in chain order (see ``edge_shapes``)."""
+        import build123d
+
+        return [build123d.Edge(e) for e in self.edge_shapes]
+
+    @functools.cached_property
+    def dropped(self) -> list:
+        """The pieces that ``keep`` left out, build123d Faces."""
+        import build123d
+
+        return [build123d.Face(f) for f in self.dropped_shapes]
 
     @property
     def target(self):
@@ -217,8 +245,8 @@ class Cut:
         from gscad.units import scale_shape, unit_scale
 
         k = 1.0 / unit_scale(unit)
-        faces = [bd.Face(scale_shape(f.wrapped, k)) for f in self.faces]
-        edges = [bd.Edge(scale_shape(e.wrapped, k)) for e in self.outline_edges]
+        faces = [bd.Face(scale_shape(f, k)) for f in self.face_shapes]
+        edges = [bd.Edge(scale_shape(e, k)) for e in self.edge_shapes]
         return bd.Compound(children=[bd.Compound(children=faces, label="target"),
                                      bd.Compound(children=edges, label="outline")], label="cut")
 
@@ -262,14 +290,14 @@ class Cut:
         """
         u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
         out = self.signed_distance(u, v) >= 0.0
-        if not self.dropped or not out.any():
+        if not self.dropped_shapes or not out.any():
             return out
         uf, vf, flat = u.reshape(-1), v.reshape(-1), out.reshape(-1).copy()
-        for piece in self.dropped:
-            u0, u1, v0, v1 = BRepTools.UVBounds_s(piece.wrapped)
+        for piece in self.dropped_shapes:
+            u0, u1, v0, v1 = BRepTools.UVBounds_s(piece)
             idx = np.flatnonzero(flat & (uf >= u0) & (uf <= u1) & (vf >= v0) & (vf <= v1))
             if idx.size:
-                classifier = IntTools_FClass2d(piece.wrapped, 1e-9)
+                classifier = IntTools_FClass2d(piece, 1e-9)
                 for i in idx:
                     if classifier.Perform(gp_Pnt2d(float(uf[i]), float(vf[i]))) != TopAbs_OUT:
                         flat[i] = False
@@ -417,8 +445,6 @@ def _select(pieces: list, areas: list[float], keep: Any) -> list[int]:
 def _cut_by_boundary(domain: Surface, boundary: FaceBoundary, spacing: float | None) -> Cut:
     """The domain cut by a CAD face's own trim: the kept part is the face (on the domain), the support
     outline its outer loop; holes are free edges (they are not in the outline)."""
-    import build123d
-
     boundary = boundary.on_domain(domain)
     scale = max(domain.size, 1e-3)
     spacing = scale / 200.0 if spacing is None else float(spacing)
@@ -426,14 +452,13 @@ def _cut_by_boundary(domain: Surface, boundary: FaceBoundary, spacing: float | N
         raise InputError(f"outline spacing {spacing} m must be > 0")
     face = boundary.to_topods()
     uv = boundary.loop_samples(0, spacing)
-    edges = [build123d.Edge(e) for e in _shapes(BRepTools.OuterWire_s(face), TopAbs_EDGE)]
-    kept = build123d.Face(face)
-    return Cut(domain=domain, cutting=boundary, face=kept, faces=[kept], outline_edges=edges,
+    edges = [TopoDS.Edge(e) for e in _shapes(BRepTools.OuterWire_s(face), TopAbs_EDGE)]
+    return Cut(domain=domain, cutting=boundary, face_shapes=[face], edge_shapes=edges,
                outline_points=domain.evaluate(uv[:, 0], uv[:, 1]), outline_uv=uv,
                outline_part=np.zeros(len(uv), int), outline_closed=np.array([True]),
                area=float(_area(face, domain)),
-               outline_tolerance=max(BRep_Tool.Tolerance_s(e.wrapped) for e in edges),
-               spacing=spacing, keep="all", dropped=[])
+               outline_tolerance=max(BRep_Tool.Tolerance_s(e) for e in edges),
+               spacing=spacing, keep="all", dropped_shapes=[])
 
 
 def cut(domain: Surface, cutting: Any, *, spacing: float | None = None, keep: Any = "all",
@@ -504,11 +529,6 @@ def cut(domain: Surface, cutting: Any, *, spacing: float | None = None, keep: An
     dropped = [p for k, p in enumerate(kept) if k not in chosen]
     kept, areas = [kept[k] for k in chosen], [areas[k] for k in chosen]
 
-    import build123d
-
-    faces = [build123d.Face(p) for p in kept]
-    kept_face = faces[0] if len(faces) == 1 else build123d.Compound(faces)
-
     edges = _outline_edges(kept, domain, cutting, scale)
     if not edges:  # pragma: no cover - a split piece always has a cut edge
         raise GeometryError(_miss_message(domain, cutting, pts, sd))
@@ -535,10 +555,9 @@ def cut(domain: Surface, cutting: Any, *, spacing: float | None = None, keep: An
         points.append(q), uvs.append(uv), part.append(np.full(len(q), k)), closed.append(is_closed)
         ordered.extend(order)
     return Cut(
-        domain=domain, cutting=cutting, face=kept_face, faces=faces,
-        outline_edges=[build123d.Edge(edges[i][0]) for i in ordered],
+        domain=domain, cutting=cutting, face_shapes=kept, edge_shapes=[edges[i][0] for i in ordered],
         outline_points=np.vstack(points), outline_uv=np.vstack(uvs),
         outline_part=np.concatenate(part).astype(int), outline_closed=np.array(closed, dtype=bool),
         area=float(sum(areas)), outline_tolerance=float(tolerance), spacing=spacing, keep=keep,
-        dropped=[build123d.Face(p) for p in dropped],
+        dropped_shapes=dropped,
     )
