@@ -8,8 +8,11 @@ OpenCascade's STEP writer is not reproducible as it stands:
   REPRESENTATION, "MDGPR") per coloured part and keeps them in a hash map keyed by the part's shape,
   whose hash is the address of its TShape; at the end it adds them to the model by iterating that map,
   so the colour blocks come in an order (and get entity numbers) that changes from run to run.
-  :func:`canonical_presentation_order` puts them back in the order of the parts they colour, before
-  the model is written;
+  :func:`canonical_order` gives the order of the parts they colour; :func:`write_document` writes the
+  model as it is and permutes and renumbers the entity instances of the written file in one pass
+  (:func:`permute_data_section`, the same bytes as writing the reordered model whenever no entity
+  number changes its length, :func:`keeps_layout`), else reorders the model before writing it
+  (:func:`canonical_presentation_order`, whose ``ChangeOrder`` calls each shift the whole entity list);
 * the assembly links (NEXT_ASSEMBLY_USAGE_OCCURRENCE) take their ids from a counter that lives as
   long as the process: they are numbered 1, 2, ... in file order;
 * the writer reads its options from OCC's global statics, which any other code in the process may have
@@ -22,6 +25,8 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import re
+from pathlib import Path
 from typing import Any
 
 from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
@@ -41,7 +46,7 @@ from OCP.XSControl import XSControl_WorkSession
 from gscad import _occ
 
 __all__ = ["STEP_TIMESTAMP", "step_timestamp", "build123d_document", "write_document",
-           "canonical_presentation_order"]
+           "canonical_order", "canonical_presentation_order", "keeps_layout", "permute_data_section"]
 
 #: The FILE_NAME time stamp of every STEP file gscad writes (unless SOURCE_DATE_EPOCH is set): a fixed
 #: one, so the same design gives the same bytes.
@@ -154,34 +159,31 @@ def _colour_key(colour: Any) -> tuple:
     return (type(colour).__name__, rgb, name)
 
 
-def canonical_presentation_order(model: Any) -> bool:
-    """Put the colour presentations (MDGPRs) of a transferred STEP model in the order of the parts they
-    colour; returns True when the model was reordered.
+def _entities(model: Any) -> list:
+    """The model's entities in order, as Python objects: OCP hands back the same object for the same
+    entity while it is alive (the list keeps them)."""
+    return [model.Value(i) for i in range(1, int(model.NbEntities()) + 1)]
 
-    The writer appends them after the geometry, in the order of a pointer-hashed map, each followed by
-    the entities it brings (styled items, styles), a colour coming with the first presentation that
-    uses it. Here the tail of the model from the first presentation on is permuted (``ChangeOrder``,
-    whole runs of entities at a time): first the colours (by type and value), then the presentations
-    sorted by the position of their context (one per part, in the order the parts were written) and of
-    the items they colour, each with the entities that came with it, in the order they had.
 
-    Entities are told apart by identity: OCP hands back the same Python object for the same entity
-    while it is alive (the list here keeps them), and passing entities into OCP costs about a
-    millisecond a call (and ``Number`` / ``Contains`` do not find them on OCP 8.0), so only integers go in.
+def _tail_runs(entities: list) -> tuple[int, list[list], list[int]] | None:
+    """The colour tail of a transferred STEP model's ``entities`` in runs: (first, runs, wanted), or None
+    when there is no presentation.
+
+    ``first``: 0-based index of the first presentation; ``runs``: [sort key, start, length] of the runs
+    of the tail from ``first`` on; ``wanted``: the run indices in the canonical order (see
+    :func:`canonical_presentation_order`).
     """
     from OCP.StepVisual import StepVisual_Colour
 
-    n = int(model.NbEntities())
-    entities = [model.Value(i) for i in range(1, n + 1)]
+    n = len(entities)
     first = next((i for i, e in enumerate(entities) if isinstance(e, _MDGPR)), None)
     if first is None:
-        return False
+        return None
     position = {id(e): i for i, e in enumerate(entities)}
 
     def where(entity: Any) -> int:
         return position.get(id(entity), n) if entity is not None else n
 
-    # the tail in runs: [sort key, start, length]
     runs: list[list] = []
     block_key: tuple = ()
     for i in range(first, n):
@@ -199,6 +201,45 @@ def canonical_presentation_order(model: Any) -> bool:
             runs.append([key, i, 1])
     # a block's runs keep their order (stable sort on the block's key)
     wanted = sorted(range(len(runs)), key=lambda r: runs[r][0])
+    return first, runs, wanted
+
+
+def canonical_order(model: Any, entities: list | None = None) -> list[int] | None:
+    """The canonical order of a transferred STEP model's entities: ``order[k]`` is the 0-based index in
+    the model of the entity to write k-th (length NbEntities); None when the model has no colour
+    presentation (its order is kept). The order of :func:`canonical_presentation_order`.
+    ``entities``: the model's entities (:func:`_entities`) when they are at hand."""
+    tail = _tail_runs(_entities(model) if entities is None else entities)
+    if tail is None:
+        return None
+    first, runs, wanted = tail
+    return list(range(first)) + [runs[r][1] + k for r in wanted for k in range(runs[r][2])]
+
+
+def canonical_presentation_order(model: Any) -> bool:
+    """Put the colour presentations (MDGPRs) of a transferred STEP model in the order of the parts they
+    colour; returns True when the model was reordered.
+
+    The writer appends them after the geometry, in the order of a pointer-hashed map, each followed by
+    the entities it brings (styled items, styles), a colour coming with the first presentation that
+    uses it. Here the tail of the model from the first presentation on is permuted (``ChangeOrder``,
+    whole runs of entities at a time): first the colours (by type and value), then the presentations
+    sorted by the position of their context (one per part, in the order the parts were written) and of
+    the items they colour, each with the entities that came with it, in the order they had.
+
+    Each ``ChangeOrder`` shifts the whole entity list (about 20 ms on 10^5 entities): :func:`write_document`
+    permutes the written file instead (:func:`permute_data_section`) and comes here only when that
+    would change the layout of the file (the tail's numbers do not all have as many digits).
+
+    Entities are told apart by identity: passing entities into OCP costs milliseconds a call (and
+    ``Number`` / ``Contains`` do not find them on OCP 8.0), so only integers go in.
+    """
+    entities = _entities(model)
+    tail = _tail_runs(entities)
+    if tail is None:
+        return False
+    first, runs, wanted = tail
+    n = len(entities)
     placed = [False] * len(runs)
     done = 0
     for r in wanted:
@@ -215,15 +256,82 @@ def canonical_presentation_order(model: Any) -> bool:
     return True
 
 
-def _number_assembly_links(model: Any) -> None:
-    """Number the NEXT_ASSEMBLY_USAGE_OCCURRENCEs 1, 2, ... in file order: OpenCascade takes their ids
-    from a counter that lives as long as the process, so a second file written by the same process
-    got other ids."""
+def keeps_layout(order: list[int]) -> bool:
+    """True when writing the entities in ``order`` (see :func:`canonical_order`) renumbers none of them
+    to a number of another length: then every line of the file keeps its length and break points, and
+    permuting the written text (:func:`permute_data_section`) gives the bytes OpenCascade would write."""
+    return all(len(str(old + 1)) == len(str(new + 1)) for new, old in enumerate(order) if old != new)
+
+
+_STRING = re.compile(rb"'(?:[^']|'')*'")
+# a string (left as it is) or a reference
+_TOKEN = re.compile(rb"'(?:[^']|'')*'|#(\d+)")
+_HEADER_END = re.compile(rb"'(?:[^']|'')*'|\nENDSEC;\nDATA;\n")
+_DATA_END = b"ENDSEC;\nEND-ISO-10303-21;\n"
+
+
+def _instances(data: bytes) -> list[bytes] | None:
+    """The entity instances of a DATA section as OpenCascade writes it (each ends with ';' and a line
+    end), or None when a string holds ';' and a line end (a long string broken over lines), which the
+    quick split would take for the end of an instance."""
+    if any(b";\n" in s for s in _STRING.findall(data) if b"\n" in s):
+        return None
+    parts = data.split(b";\n")
+    if parts[-1] != b"":
+        return None
+    return [p + b";\n" for p in parts[:-1]]
+
+
+def permute_data_section(text: bytes, order: list[int]) -> bytes | None:
+    """The STEP file ``text`` (as OpenCascade wrote it: instance k numbered #k+1, one after the other)
+    with its instances in ``order`` (``order[k]``: 0-based index of the instance to put k-th) and
+    renumbered 1, 2, ... in that order, references included: what OpenCascade writes for the model in
+    that order when :func:`keeps_layout` holds. O(size of the file). None when the text is not laid
+    out as expected (then the caller reorders the model instead)."""
+    head = None
+    for m in _HEADER_END.finditer(text):
+        if m.group(0).startswith(b"\n"):
+            head = m.end()
+            break
+    if head is None or not text.endswith(_DATA_END):
+        return None
+    chunks = _instances(text[head:len(text) - len(_DATA_END)])
+    n = len(order)
+    if chunks is None or len(chunks) != n or sorted(order) != list(range(n)):
+        return None
+    if any(not c.startswith(b"#%d = " % (k + 1)) for k, c in enumerate(chunks)):
+        return None
+    moved = [k for k in range(n) if order[k] != k]
+    if not moved:
+        return text
+    lo = moved[0]  # entities before lo keep their place and number
+    new_number = {order[k] + 1: k + 1 for k in moved}
+    # only references to a moved entity change: find them in the part that stays (they are numbers > lo)
+    digits = len(str(lo + 1))
+
+    def renumber(m: re.Match) -> bytes:
+        if m.group(1) is None:  # a string: a '#' in it is no reference
+            return m.group(0)
+        return b"#%d" % new_number.get(int(m.group(1)), int(m.group(1)))
+
+    out = [text[:head]]
+    kept = b"".join(chunks[:lo])
+    if any(int(x) > lo for x in re.findall(rb"#(\d{%d,})" % digits, kept)):
+        kept = _TOKEN.sub(renumber, kept)
+    out.append(kept)
+    out.append(_TOKEN.sub(renumber, b"".join(chunks[order[k]] for k in range(lo, n))))
+    out.append(_DATA_END)
+    return b"".join(out)
+
+
+def _number_assembly_links(entities: list) -> None:
+    """Number the NEXT_ASSEMBLY_USAGE_OCCURRENCEs 1, 2, ... in file order (``entities``: the model's
+    entities in the order they are written): OpenCascade takes their ids from a counter that lives as
+    long as the process, so a second file written by the same process got other ids."""
     from OCP.StepRepr import StepRepr_NextAssemblyUsageOccurrence
 
     k = 0
-    for i in range(1, int(model.NbEntities()) + 1):
-        e = model.Value(i)
+    for e in entities:
         if isinstance(e, StepRepr_NextAssemblyUsageOccurrence):
             k += 1
             e.SetId(TCollection_HAsciiString(str(k)))
@@ -258,7 +366,29 @@ def write_document(doc: TDocStd_Document, path: str, *, name: str | None = None)
             return False
         model = writer.Writer().Model()
         _set_header(model, name)
-        if canonical_presentation_order(model):
-            writer.Writer().WS().ComputeGraph(True)
-        _number_assembly_links(model)
-        return writer.Write(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
+        entities = _entities(model)
+        order = canonical_order(model, entities)
+        # the colour blocks in part order: by permuting the written text when that gives the same bytes
+        # as writing the reordered model (the usual case), else by reordering the model (slow: each
+        # ChangeOrder shifts the whole entity list)
+        in_text = order is not None and keeps_layout(order)
+        if order is not None and not in_text:
+            _reorder_model(writer, model)
+        _number_assembly_links(entities if order is None else [entities[i] for i in order])
+        if writer.Write(str(path)) != IFSelect_ReturnStatus.IFSelect_RetDone:
+            return False
+        if not in_text:
+            return True
+        text = Path(path).read_bytes()
+        permuted = permute_data_section(text, order)
+        if permuted is None:  # pragma: no cover - OpenCascade laid the file out otherwise
+            _reorder_model(writer, model)
+            return writer.Write(str(path)) == IFSelect_ReturnStatus.IFSelect_RetDone
+        if permuted is not text:
+            Path(path).write_bytes(permuted)
+        return True
+
+
+def _reorder_model(writer: Any, model: Any) -> None:
+    if canonical_presentation_order(model):
+        writer.Writer().WS().ComputeGraph(True)
