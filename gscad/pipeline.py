@@ -6,18 +6,18 @@ model, erection by dynamic relaxation, Eurocode loads and checks → files and a
 
 Each stage is a function of gscad.stages over declared results; ``Design`` runs them from its
 DesignConfig and keeps one field per stage result (None before ``run``). The library prints
-nothing unless ``progress=True``.
+nothing unless ``progress`` is True (lines on stderr) or a callable (each line; gscad._progress).
 """
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional
 
 from gscad import stages
+from gscad._progress import Progress, say
 from gscad.config import DesignConfig
 from gscad.errors import Interrupted
 from gscad.materials import Material, Tube
@@ -95,7 +95,7 @@ class Design:
     """
 
     config: DesignConfig = field(default_factory=DesignConfig)
-    progress: bool = False
+    progress: Progress = False
     shape_result: Optional[ShapeResult] = None
     domain_result: Optional[DomainResult] = None
     mesh_result: Optional[MeshResult] = None
@@ -180,8 +180,7 @@ class Design:
         return [] if self.structural is None else self.structural.table
 
     def _say(self, text: str) -> None:
-        if self.progress:
-            print(f"gscad: {text}", file=sys.stderr, flush=True)
+        say(self.progress, text)
 
     def _stage(self, name: str, fn: Callable[[], Any]) -> Any:
         self._say(f"{name} ...")
@@ -207,8 +206,9 @@ class Design:
         self.timings, self.files = [], {}
         self.shape_result = self.domain_result = self.mesh_result = None
         self.fabrication_result = self.analysis_result = self.structural = self.report_result = None
-        self.shape_result = self._stage("shape", lambda: stages.shape(cfg))
-        self.domain_result = self._stage("domain and cut", lambda: stages.domain(cfg, self.shape_result))
+        self.shape_result = self._stage("shape", lambda: stages.shape(cfg, progress=self.progress))
+        self.domain_result = self._stage("domain and cut",
+                                         lambda: stages.domain(cfg, self.shape_result, progress=self.progress))
         try:
             self.mesh_result = self._stage("guides and compass net",
                                            lambda: stages.mesh(cfg, self.domain_result, progress=self.progress))

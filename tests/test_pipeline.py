@@ -12,6 +12,9 @@ from gscad.pipeline import Design
 from gscad.surfaces import Surface
 
 
+PROGRESS: list[str] = []  # the lines the dome's run reported (Design(progress=callable))
+
+
 @pytest.fixture(scope="module")
 def dome_design(tmp_path_factory):
     folder = tmp_path_factory.mktemp("design")
@@ -25,9 +28,22 @@ def dome_design(tmp_path_factory):
         '[guides]\nmode = "given"\norigin = [0.5, 0.5]\nangle_deg = 45\n'
         '[fabrication]\nbracing = "quad-alternate"\n'
         '[analysis]\nbuckling_min = 1.0\n')
-    design = Design.from_toml(folder / "design.toml")
+    design = Design.from_toml(folder / "design.toml", progress=PROGRESS.append)
     design.run(folder / "out")
     return design, folder / "out"
+
+
+def test_every_stage_reports_its_steps(dome_design, capsys):
+    # progress=callable gets every line (nothing on stderr): each stage, and the steps inside the long ones
+    design, _ = dome_design
+    for stage in ("shape ...", "domain and cut ...", "guides and compass net ...", "fabrication ...",
+                  "structural analysis ...", "outputs ..."):
+        assert stage in PROGRESS
+    for step in ("shape: principal curvatures", "domain: cut by", "mesh: the given guides",
+                 "erection of", "structural checks", "nonlinear response"):
+        assert any(line.startswith(step) for line in PROGRESS), step
+    erection = next(line for line in PROGRESS if line.startswith("erection of"))
+    assert erection == f"erection of {design.model.n_nodes} nodes, {design.model.n_elements} elements"
 
 
 def test_every_stage_is_kept_and_the_summary_agrees_with_it(dome_design):

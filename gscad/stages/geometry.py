@@ -6,6 +6,7 @@ import math
 import warnings
 from typing import TYPE_CHECKING, Optional
 
+from gscad._progress import Progress, say
 from gscad.config import DesignConfig
 from gscad.errors import MeshingError
 from gscad.stages.results import DomainResult, MeshResult, ShapeResult
@@ -30,26 +31,30 @@ def _read(cfg: DesignConfig) -> "Surface":
     return Surface.read(cfg.resolve(src.source), face=src.face, units=src.units)
 
 
-def shape(cfg: DesignConfig, surface: Optional["Surface"] = None) -> ShapeResult:
+def shape(cfg: DesignConfig, surface: Optional["Surface"] = None, *, progress: Progress = False) -> ShapeResult:
     """The design surface (``surface`` or the one of ``surface.source``), its curvature check (Eq. 2)
     and, with ``surface.fair``, its fairing when the check fails. The face's trim is kept as
-    ``boundary`` (None without one)."""
+    ``boundary`` (None without one). ``progress``: see :mod:`gscad._progress`."""
     from gscad.surfaces import curvature_report, fair
 
+    say(progress, "shape: reading the surface")
     original = _read(cfg) if surface is None else surface
     boundary = original.boundary  # a file face's trim (FaceBoundary), None without one
     section, material = cfg.tube, cfg.material.material
+    say(progress, "shape: principal curvatures against the bars' strength (Eq. 2)")
     curvature = curvature_report(original, section, material)
     target, fairing, faired = original, None, None
     if cfg.surface.fair and not curvature.ok:
+        say(progress, f"shape: fairing the {100 * curvature.violated_fraction:.1f} % that is too curved")
         target, fairing = fair(original, section, material)
         if boundary is not None:  # the same (u, v) loops on the faired surface (fairing moves poles only)
             boundary = boundary.on(target)
+        say(progress, "shape: curvature of the faired surface")
         faired = curvature_report(target, section, material, boundary=boundary)
     return ShapeResult(original, target, curvature, fairing, faired, boundary)
 
 
-def domain(cfg: DesignConfig, shaped: ShapeResult) -> DomainResult:
+def domain(cfg: DesignConfig, shaped: ShapeResult, *, progress: Progress = False) -> DomainResult:
     """The domain (the target extended by ``domain.extend``) and its kept part, cut by
     ``DesignConfig.cutting`` (the face's own boundary, or a plane)."""
     from gscad.surfaces import cut, extend
@@ -57,7 +62,9 @@ def domain(cfg: DesignConfig, shaped: ShapeResult) -> DomainResult:
     spec = cfg.cutting
     cutting = spec.cutting(shaped.boundary, "the demo surface" if cfg.surface.source == "demo"
                            else cfg.surface.source)
+    say(progress, f"domain: the target extended by {cfg.domain.extend:g}")
     dom = extend(shaped.target, cfg.domain.extend)
+    say(progress, f"domain: cut by {spec}")
     return DomainResult(dom, spec, cutting, cut(dom, cutting, keep="largest"))
 
 
@@ -100,10 +107,11 @@ def _finish(cfg: DesignConfig, dom: DomainResult, search: Optional["SearchResult
                       report(grid, section=cfg.tube, material=cfg.material.material))
 
 
-def mesh(cfg: DesignConfig, dom: DomainResult, *, progress: bool = False) -> MeshResult:
+def mesh(cfg: DesignConfig, dom: DomainResult, *, progress: Progress = False) -> MeshResult:
     """The guides (searched, ``guides.mode = "search"``, or given) and their compass net on the domain,
-    trimmed by the cut."""
+    trimmed by the cut. ``progress``: lines per step; the search shows its own bar (on stderr)."""
     if cfg.guides.mode != "search":
+        say(progress, "mesh: the given guides and their compass net")
         return mesh_guides(cfg, dom, given_guides(cfg, dom.domain))
     from gscad.compass.search import SearchSpace, search_guides
 
@@ -111,7 +119,8 @@ def mesh(cfg: DesignConfig, dom: DomainResult, *, progress: bool = False) -> Mes
         dom.domain, dom.cut, cfg.mesh.pitch, cfg.tube, cfg.material.material,
         space=SearchSpace(kinds=(cfg.guides.kind,)), coverage_min=cfg.search.coverage,
         locking_angle=math.radians(cfg.mesh.shear_limit_deg), objective=cfg.search.objective,
-        trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers, progress=progress,
+        trials=cfg.search.trials, seed=cfg.search.seed, max_workers=cfg.search.workers,
+        progress=bool(progress),
         scheduler=cfg.search.scheduler or None)
     if res.interrupted:  # Ctrl-C: the caller may write what was found (Design.run does)
         from gscad.errors import Interrupted
