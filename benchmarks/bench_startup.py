@@ -2,7 +2,7 @@
 
 Every command is run in a fresh interpreter, round robin (so a change of the machine's load hits all
 of them alike), REPEAT times; the median wall time of each is printed with its ``ratio:`` to
-``python -c "import numpy"`` measured in the same run. Then the numba kernels: ``gscad warm-up``
+``python -c "import numpy"`` measured in the same run. Then the numba kernels (gscad._kernels.warm_up)
 with an empty cache (the first run after an install compiles them) and again (loaded from the cache).
 Run: python benchmarks/bench_startup.py [--repeat N] [--no-kernels]
 """
@@ -53,15 +53,35 @@ def bench_commands(repeat: int) -> None:
             print(f"ratio: {name} / import_numpy = {statistics.median(ts) / base:.2f}{target}")
 
 
+_KERNELS = """
+import time
+t0 = time.perf_counter()
+from gscad.surfaces import _bspline  # the package gscad.surfaces first: OCP, scipy
+t1 = time.perf_counter()
+from gscad._kernels import warm_up
+warm_up()
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
 def bench_kernels() -> None:
-    """The numba kernels compiled into an empty cache, then loaded from it (NUMBA_CACHE_DIR)."""
+    """The numba kernels compiled into an empty cache (the first run after an install), then loaded from
+    it (NUMBA_CACHE_DIR), each in a fresh interpreter: seconds of gscad._kernels.warm_up()."""
     with tempfile.TemporaryDirectory() as folder:
         env = {**os.environ, "NUMBA_CACHE_DIR": folder}
-        cold = wall(GSCAD + ["warm-up"], env)
-        warm = [wall(GSCAD + ["warm-up"], env) for _ in range(3)]
-    print(f"kernels_first_run: {cold:.2f} s (gscad warm-up, empty cache: compiles every kernel)")
-    print(f"kernels_cached: {statistics.median(warm):.2f} s (gscad warm-up, median of 3: loads them)")
-    print(f"ratio: kernels_first_run / kernels_cached = {cold / statistics.median(warm):.1f}")
+
+        def run() -> tuple[float, float]:
+            done = subprocess.run([PY, "-c", _KERNELS], check=True, capture_output=True, text=True, env=env)
+            load, kernels = done.stdout.split()
+            return float(load), float(kernels)
+
+        imported, cold = run()
+        warm = [run() for _ in range(3)]
+    cached = statistics.median(k for _, k in warm)
+    print(f"import_gscad_surfaces: {statistics.median([imported] + [i for i, _ in warm]):.2f} s (before any kernel)")
+    print(f"kernels_first_run: {cold:.2f} s (empty cache: every kernel compiled and written)")
+    print(f"kernels_cached: {cached:.2f} s (median of 3: every kernel loaded from the cache)")
+    print(f"ratio: kernels_first_run / kernels_cached = {cold / cached:.1f}")
 
 
 def main() -> None:
