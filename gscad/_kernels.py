@@ -1,6 +1,6 @@
 """Where the numba kernels are cached, and compiling them once (``gscad warm-up``).
 
-The kernels (gscad.surfaces._bspline, ``@njit(cache=True)``) are compiled on their first use after an
+The kernels (gscad.surfaces._bspline and _fairing_kernel, ``@njit(cache=True)``) are compiled on their first use after an
 install and the machine code is written to a cache that later processes load. numba writes it beside
 the source, in ``gscad/surfaces/__pycache__``; when that folder is not writable (an install owned by
 another user, a read-only image) it falls back to ``~/.cache/numba``, and when that is not writable
@@ -88,18 +88,23 @@ def configure_cache(source_dir: Path = KERNEL_SOURCES,
 
 
 def warm_up() -> dict[str, tuple[str, int, int]]:
-    """Compile every kernel for the argument types gscad passes (or load them from the cache).
+    """Compile every kernel for the argument types gscad passes (or load them from the cache): the
+    surface evaluation (writable and read-only parameters, polynomial and rational) and the fairing
+    objective (one penalty round on a small dome).
 
-    Returns {kernel name: (cache folder, cache hits, cache misses)}: misses are the signatures compiled
-    and written to the cache now.
+    Returns {kernel: (cache folder, signatures loaded from the cache, signatures compiled now)}.
     """
     import numpy as np
 
-    from gscad.surfaces import _bspline
+    from gscad.materials import Material, Tube
+    from gscad.surfaces import _bspline, _fairing_kernel
+    from gscad.surfaces.fairing import fair
+    from gscad.surfaces.surface import Surface
 
     knots = np.array([0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
-    grid = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0), indexing="ij"), axis=-1)
-    poles = np.concatenate([grid, np.zeros((5, 5, 1)), np.ones((5, 5, 1))], axis=-1)  # (5, 5, 4) x, y, z, w
+    x, y = np.meshgrid(np.linspace(-2.0, 2.0, 5), np.linspace(-2.0, 2.0, 5), indexing="ij")
+    dome = np.stack([x, y, 1.5 - (x**2 + y**2) / 5.0], axis=-1)  # (5, 5, 3) m: radii ~1.5 m, below Eq. 2's
+    poles = np.concatenate([dome, np.ones((5, 5, 1))], axis=-1)  # homogeneous (w x, w y, w z, w)
     u = np.linspace(0.0, 1.0, 7)
     frozen = u.copy()
     frozen.setflags(write=False)  # read-only parameters (broadcast views) are another signature
@@ -108,9 +113,12 @@ def warm_up() -> dict[str, tuple[str, int, int]]:
         for t in (u, frozen):
             form.points(t, t)
             form.derivatives(t, t, 2)
+    fair(Surface.from_poles(dome, uknots=knots, vknots=knots), Tube(0.0417, 0.0035), Material.gfrp(),
+         maxiter=2, rounds=1, check_samples=(8, 8))
+    kernels = {"_point_kernel": _bspline._point_kernel, "_power_kernel": _bspline._power_kernel,
+               "fairing objective": _fairing_kernel.objective}
     out = {}
-    for name in ("_point_kernel", "_power_kernel"):
-        stats = getattr(_bspline, name).stats
+    for name, kernel in kernels.items():
+        stats = kernel.stats
         out[name] = (stats.cache_path, sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
     return out
-

@@ -181,14 +181,15 @@ def test_kernels_import_without_a_writable_package_or_home(tmp_path):
 
 
 def test_warm_up_compiles_into_the_cache_then_loads_it(tmp_path):
-    """``gscad warm-up`` in a fresh cache folder compiles both kernels; a second run loads them."""
+    """``gscad warm-up`` in a fresh cache folder compiles every kernel; a second run loads them."""
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     cmd = [sys.executable, "-m", "gscad", "warm-up"]
     first = subprocess.run(cmd, capture_output=True, text=True, env=env)
     second = subprocess.run(cmd, capture_output=True, text=True, env=env)
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
-    for kernel in ("_point_kernel", "_power_kernel"):  # two signatures each: writable, read-only (u, v)
-        assert f"{kernel}: 2 compiled, 0 loaded from the cache; cache folder {tmp_path}" in first.stdout
-        assert f"{kernel}: 0 compiled, 2 loaded from the cache; cache folder {tmp_path}" in second.stdout
+    # two signatures of each evaluation kernel (writable and read-only u, v), one of the fairing objective
+    for kernel, n in (("_point_kernel", 2), ("_power_kernel", 2), ("fairing objective", 1)):
+        assert f"{kernel}: {n} compiled, 0 loaded from the cache; cache folder {tmp_path}" in first.stdout
+        assert f"{kernel}: 0 compiled, {n} loaded from the cache; cache folder {tmp_path}" in second.stdout
     assert sorted(p.suffix for p in Path(tmp_path).rglob("_bspline._point_kernel*")) == [".nbc", ".nbc", ".nbi"]
 
