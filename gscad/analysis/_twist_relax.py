@@ -24,8 +24,8 @@ import scipy.sparse as sp
 from gscad.analysis._twist import TwistState, TwistSystem, torsion_modulus
 from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import (
-    PUSH_RTOL, ErectedShape, _floor, _node_masses, _outcome, _progress, _push, _solve_symmetric,
-    _stability_message,
+    NEWTON_PATIENCE, PUSH_RTOL, ErectedShape, _Solver, _continuation, _floor, _node_masses, _outcome, _progress,
+    _push, _stability_message,
 )
 from gscad.analysis.stability import Stability, tangent_stability
 from gscad.errors import ConvergenceError, InputError
@@ -37,7 +37,7 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
                 steps=1, rtol=1e-7, atol=1e-6, max_iterations=200_000, newton=True, dr_rtol=1e-2,
                 mass_safety=2.0, term="short", progress=None, raise_on_failure=False, moments=None,
                 rest_shape="straight", support_rotations=None, directors=None, stability=True,
-                pushes=3) -> ErectedShape:
+                pushes=3, method="newton") -> ErectedShape:
     """``relax`` with the 4-DOF rods (positions + one twist angle per element); the arguments that
     ``relax`` checked: external nodal forces fext (n, 3), N, self-weight included; start geometry x0 (n, 3), m."""
     n = model.n_nodes
@@ -58,33 +58,39 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
     st = sysm.initial_state(x0)
     sup0 = x0[model.supports].copy()
     cb = _progress(progress)
-    total_it = resets = 0
-    res, tol, message, step_rtol = math.inf, atol, "", rtol
     steps = int(steps)
-    for step in range(1, steps + 1):
-        st.x = st.x.copy()
-        st.x[model.supports] = sup0 + (model.support_targets - sup0) * step / steps
-        sysm.set_step(step / steps)
-        sysm.refresh(st)
-        last = step == steps
-        step_rtol = rtol if (last and not newton) else max(rtol, dr_rtol if newton else rtol * 100)
-        st, it, rs, res, tol, ok = _dr_twist(sysm, st, fext, medge, fixed, step_rtol, atol,
-                                             max_iterations - total_it, mass_safety, cb, total_it)
-        total_it += it
-        resets += rs
-        if not ok and not last:
-            message = f"support step {step}/{steps} did not reach equilibrium"
-    nit = 0
-    if newton:
-        tol = max(rtol / step_rtol * tol, atol)
-        st, nit, res = _polish(sysm, st, fext, medge, fixed, tol, res)
-        if res > tol:
-            st, it, rs, res, tol2, ok = _dr_twist(sysm, st, fext, medge, fixed, rtol, atol,
-                                                  max_iterations - total_it, mass_safety, cb, total_it)
+    solver = _Solver()
+    if newton and method == "newton":
+        path = _TwistPath(sysm, fext, medge, fixed, model.supports, sup0, model.support_targets, rtol, atol,
+                          max_iterations, mass_safety, dr_rtol, cb, solver)
+        st, total_it, resets, nit, res, tol, message = _continuation(path, st, steps)
+    else:
+        total_it = resets = 0
+        res, tol, message, step_rtol = math.inf, atol, "", rtol
+        for step in range(1, steps + 1):
+            st.x = st.x.copy()
+            st.x[model.supports] = sup0 + (model.support_targets - sup0) * step / steps
+            sysm.set_step(step / steps)
+            sysm.refresh(st)
+            last = step == steps
+            step_rtol = rtol if (last and not newton) else max(rtol, dr_rtol if newton else rtol * 100)
+            st, it, rs, res, tol, ok = _dr_twist(sysm, st, fext, medge, fixed, step_rtol, atol,
+                                                 max_iterations - total_it, mass_safety, cb, total_it)
             total_it += it
             resets += rs
-            st, nit2, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
-            nit += nit2
+            if not ok and not last:
+                message = f"support step {step}/{steps} did not reach equilibrium"
+        nit = 0
+        if newton:
+            tol = max(rtol / step_rtol * tol, atol)
+            st, nit, res = _polish(sysm, st, fext, medge, fixed, tol, res)
+            if res > tol:
+                st, it, rs, res, tol2, ok = _dr_twist(sysm, st, fext, medge, fixed, rtol, atol,
+                                                      max_iterations - total_it, mass_safety, cb, total_it)
+                total_it += it
+                resets += rs
+                st, nit2, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
+                nit += nit2
     converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
     stab = None
     if stability and medge is None and np.any(fixed[used] & sysm.fixed[used]):
@@ -304,9 +310,14 @@ def _newton_continuation(sysm, st, fext, medge, fixed, tol, min_step: float = 1 
     return st, total, res
 
 
-def _newton_twist(sysm, st, fext, medge, fixed, tol, res0, max_it: int = 30, shift=None):
+def _newton_twist(sysm, st, fext, medge, fixed, tol, res0, max_it: int = 30, shift=None, solver=None, cb=None,
+                  it0=0, patience=None):
+    """Newton's method over the 3n + e DOFs (as :func:`gscad.analysis.relax._newton`: line search on the
+    potential or the residual, watchdog, ``patience``); ``shift`` (forces, torques) is subtracted from the
+    out-of-balance. Returns (state, Newton steps, residual)."""
     n, e = sysm.n, sysm.e
     free = np.r_[~fixed.ravel(), np.ones(e, dtype=bool)]
+    solver = _Solver() if solver is None else solver
     best, best_res = st, res0
 
     def potential(s):
@@ -319,57 +330,122 @@ def _newton_twist(sysm, st, fext, medge, fixed, tol, res0, max_it: int = 30, shi
         sysm.refresh(s)
         return _twist_residual(sysm, s, fext, medge, fixed, shift)
 
+    def direction(s, R, Rt):
+        K = sysm.hessian(s)
+        if medge is not None:
+            K = K - _moment_stiffness(sysm, s, medge)
+        K = K[free][:, free]
+        diag = np.abs(K.diagonal())
+        reg = 1e-12 * (diag.max() if diag.size else 1.0)
+        try:
+            dq = solver.solve(K + reg * sp.identity(K.shape[0]), np.r_[R.ravel(), Rt][free])
+        except RuntimeError:
+            return None
+        if not np.all(np.isfinite(dq)):
+            return None
+        step = np.zeros(3 * n + e)
+        step[free] = dq
+        return step
+
+    def move(s, step, alpha):
+        trial = s.copy()
+        trial.x = s.x + alpha * step[:3 * n].reshape(-1, 3)
+        trial.theta = s.theta + alpha * step[3 * n:]
+        d = trial.x[sysm.eq] - trial.x[sysm.ep]
+        turned = np.min(np.sum(d * trial.th, axis=1) / np.linalg.norm(d, axis=1)) < 0.9
+        if medge is not None or turned:
+            Rn, Rtn, _, _, rt = rechart(trial)
+        else:
+            Rn, Rtn, _, _, rt = _twist_residual(sysm, trial, fext, medge, fixed, shift)
+        return trial, Rn, Rtn, rt
+
+    def accept(trial, rt, p0):
+        # merit: the potential minus the dead couples' work along the step, or the residual
+        work = _moment_work(sysm, st, trial, medge)
+        return math.isfinite(rt) and (rt < res or potential(trial) - work <= p0 + 1e-12 * abs(p0))
+
     # Newton runs in one chart (frames frozen at the start, reference directors transported from them):
     # its equilibria are the rod's, and its exact Hessian gives quadratic convergence; the chart is
     # refreshed when a tangent has turned by more than ~25°, with dead couples (whose generalised
     # forces are written in the refreshed chart), and to confirm convergence
     R, Rt, _, _, res = _twist_residual(sysm, st, fext, medge, fixed, shift)
-    for it in range(1, max_it + 1):
+    it = 0
+    halved = [(1, math.inf)]  # (step, residual) each time the residual halved, from the first step's
+    while it < max_it:
         if res <= tol:
             R, Rt, _, _, res = rechart(st)
             if res <= tol:
-                return st, it - 1, res
-        K = sysm.hessian(st)
-        if medge is not None:
-            K = K - _moment_stiffness(sysm, st, medge)
-        K = K[free][:, free]
-        diag = np.abs(K.diagonal())
-        reg = 1e-12 * (diag.max() if diag.size else 1.0)
-        try:
-            dq = _solve_symmetric((K + reg * sp.identity(K.shape[0])).tocsc(), np.r_[R.ravel(), Rt][free])
-        except RuntimeError:
+                return st, it, res
+        if patience is not None and it - halved[-1][0] >= patience:
             break
-        if not np.all(np.isfinite(dq)):
+        step = direction(st, R, Rt)
+        if step is None:
             break
-        step = np.zeros(3 * n + e)
-        step[free] = dq
+        it += 1
         p0 = potential(st)
+        trial, Rn, Rtn, rt = move(st, step, 1.0)
+        ok = accept(trial, rt, p0)
+        if not ok and math.isfinite(rt) and it < max_it:  # watchdog: two full steps together
+            step2 = direction(trial, Rn, Rtn)
+            if step2 is not None:
+                t2, R2, Rt2, r2 = move(trial, step2, 1.0)
+                if accept(t2, r2, p0):
+                    it += 1
+                    trial, Rn, Rtn, rt, ok = t2, R2, Rt2, r2, True
         alpha = 1.0
-        for _ in range(30):
-            trial = st.copy()
-            trial.x = st.x + alpha * step[:3 * n].reshape(-1, 3)
-            trial.theta = st.theta + alpha * step[3 * n:]
-            d = trial.x[sysm.eq] - trial.x[sysm.ep]
-            turned = np.min(np.sum(d * trial.th, axis=1) / np.linalg.norm(d, axis=1)) < 0.9
-            if medge is not None or turned:
-                Rn, Rtn, _, _, rt = rechart(trial)
-            else:
-                Rn, Rtn, _, _, rt = _twist_residual(sysm, trial, fext, medge, fixed, shift)
-            # merit: the potential minus the dead couples' work along the step
-            work = _moment_work(sysm, st, trial, medge)
-            ok_energy = potential(trial) - work <= p0 + 1e-12 * abs(p0)
-            if math.isfinite(rt) and (ok_energy or rt < res):
-                break
+        while not ok and alpha > 2.0**-30:
             alpha *= 0.5
-        else:
+            trial, Rn, Rtn, rt = move(st, step, alpha)
+            ok = accept(trial, rt, p0)
+        if not ok:
             break
         st, R, Rt, res = trial, Rn, Rtn, rt
+        if cb is not None:
+            cb(it0 + it, res)
         if res < best_res:
             best, best_res = st, res
+        if res <= 0.5 * halved[-1][1] or it == 1:
+            halved.append((it, res))
     if res > best_res:
         st = best
     _, _, _, _, res = rechart(st)
-    return st, max_it, res
+    return st, it, res
+
+
+class _TwistPath:
+    """The 4-DOF rods as seen by :func:`gscad.analysis.relax._continuation` (states: TwistState). The
+    support rotations are stepped with the displacements; they live in the system (``set_step``), so the
+    other methods act at the support step of the last state placed."""
+
+    def __init__(self, sysm, fext, medge, fixed, supports, sup0, targets, rtol, atol, max_iterations, safety,
+                 dr_rtol, cb, solver):
+        self.sysm, self.fext, self.medge, self.fixed = sysm, fext, medge, fixed
+        self.supports, self.sup0, self.targets = supports, sup0, targets
+        self.rtol, self.atol, self.max_iterations, self.safety = rtol, atol, max_iterations, safety
+        self.dr_rtol, self.cb, self.solver = max(rtol, dr_rtol), cb, solver
+
+    def place(self, st, fraction):
+        st = st.copy()
+        st.x[self.supports] = self.sup0 + (self.targets - self.sup0) * fraction
+        self.sysm.set_step(fraction)
+        self.sysm.refresh(st)
+        return st
+
+    def residual(self, st, shift=None):
+        R, Rt, _, _, res = _twist_residual(self.sysm, st, self.fext, self.medge, self.fixed, shift)
+        return (R, Rt), res
+
+    def tolerance(self, st):
+        _, _, N, info, _ = _twist_residual(self.sysm, st, self.fext, self.medge, self.fixed)
+        return max(self.rtol * _twist_scale(self.sysm, self.fext, self.medge, N, info), self.atol)
+
+    def newton(self, st, tol, res0, shift, max_it, it0):
+        return _newton_twist(self.sysm, st, self.fext, self.medge, self.fixed, tol, res0, max_it=max_it,
+                             shift=shift, solver=self.solver, cb=self.cb, it0=it0, patience=NEWTON_PATIENCE)
+
+    def dr(self, st, rtol, it0):
+        return _dr_twist(self.sysm, st, self.fext, self.medge, self.fixed, rtol, self.atol,
+                         max(self.max_iterations - it0, 1), self.safety, self.cb, it0)
 
 
 def _result_twist(model, sysm, st, fext, medge, fixed, converged, message, iterations, res, tol, resets, nit,

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from gscad.analysis._rod import GRAVITY, RodSystem
@@ -229,6 +230,7 @@ def relax(
     directors: np.ndarray | None = None,
     stability: bool = True,
     pushes: int = 3,
+    method: str = "newton",
 ) -> ErectedShape:
     """Bend the grid into equilibrium.
 
@@ -291,6 +293,9 @@ def relax(
     """
     if int(steps) < 1:
         raise InputError(f"steps {steps} must be >= 1")
+    if method not in ("newton", "dr"):
+        raise InputError(f"method {method!r} must be 'newton' (Newton-first continuation) or 'dr' (dynamic "
+                         "relaxation first, Newton polish)")
     if not (rtol > 0 and atol > 0):
         raise InputError("rtol and atol must be > 0")
     if mass_safety < 1:
@@ -346,7 +351,7 @@ def relax(
                            mass_safety=mass_safety, term=term, progress=progress,
                            raise_on_failure=raise_on_failure, moments=mom, rest_shape=rest_shape,
                            support_rotations=rot, directors=directors, stability=stability,
-                           pushes=int(pushes))
+                           pushes=int(pushes), method=method)
     sysm = RodSystem.build(model, include_bracing=include_bracing)
     if np.any(fext != 0):
         model.require_supports()
@@ -359,36 +364,41 @@ def relax(
     used[sysm.eq] = True
     fixed = sysm.fixed | ~used[:, None]
     sup0 = x0[model.supports].copy()
-    total_it = resets = 0
     cb = _progress(progress)
-    x = x0
-    res = math.inf
-    tol = atol
-    converged = False
-    message = ""
     steps = int(steps)
-    for step in range(1, steps + 1):
-        x = x.copy()
-        x[model.supports] = sup0 + (model.support_targets - sup0) * step / steps
-        last = step == steps
-        step_rtol = rtol if (last and not newton) else max(rtol, dr_rtol if newton else rtol * 100)
-        x, it, rs, res, tol, ok = _dynamic_relaxation(
-            sysm, x, fext, fixed, step_rtol, atol, max_iterations - total_it, mass_safety, cb, total_it)
-        total_it += it
-        resets += rs
-        if not ok and not last:
-            message = f"support step {step}/{steps} did not reach equilibrium"
-    nit = 0
-    if newton:
-        tol = max(rtol / step_rtol * tol, atol)
-        x, nit, res = _newton(sysm, x, fext, fixed, tol, res)
-        if res > tol:  # Newton did not finish: back to dynamic relaxation, then polish again
+    solver = _Solver()
+    if newton and method == "newton":
+        path = _RodPath(sysm, fext, fixed, model.supports, sup0, model.support_targets, rtol, atol,
+                        max_iterations, mass_safety, dr_rtol, cb, solver)
+        x, total_it, resets, nit, res, tol, message = _continuation(path, x0, steps)
+    else:
+        total_it = resets = 0
+        x = x0
+        res = math.inf
+        tol = atol
+        message = ""
+        for step in range(1, steps + 1):
+            x = x.copy()
+            x[model.supports] = sup0 + (model.support_targets - sup0) * step / steps
+            last = step == steps
+            step_rtol = rtol if (last and not newton) else max(rtol, dr_rtol if newton else rtol * 100)
             x, it, rs, res, tol, ok = _dynamic_relaxation(
-                sysm, x, fext, fixed, rtol, atol, max_iterations - total_it, mass_safety, cb, total_it)
+                sysm, x, fext, fixed, step_rtol, atol, max_iterations - total_it, mass_safety, cb, total_it)
             total_it += it
             resets += rs
-            x, nit2, res = _newton(sysm, x, fext, fixed, tol, res)
-            nit += nit2
+            if not ok and not last:
+                message = f"support step {step}/{steps} did not reach equilibrium"
+        nit = 0
+        if newton:
+            tol = max(rtol / step_rtol * tol, atol)
+            x, nit, res = _newton(sysm, x, fext, fixed, tol, res, solver=solver)
+            if res > tol:  # Newton did not finish: back to dynamic relaxation, then polish again
+                x, it, rs, res, tol, ok = _dynamic_relaxation(
+                    sysm, x, fext, fixed, rtol, atol, max_iterations - total_it, mass_safety, cb, total_it)
+                total_it += it
+                resets += rs
+                x, nit2, res = _newton(sysm, x, fext, fixed, tol, res, solver=solver)
+                nit += nit2
     converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
     stab = None
     if stability and np.any(fixed[used] & sysm.fixed[used]):
@@ -411,7 +421,7 @@ def relax(
             resets += rs
             if newton:
                 tol = max(rtol / push_rtol * tol, atol)
-                x, nit2, res = _newton(sysm, x, fext, fixed, tol, res)
+                x, nit2, res = _newton(sysm, x, fext, fixed, tol, res, solver=solver)
                 nit += nit2
             converged, message = _outcome(res, tol, total_it, "", raise_on_failure)
         step = np.zeros(3 * n)
@@ -536,69 +546,245 @@ def _dynamic_relaxation(sysm, x, fext, fixed, rtol, atol, max_it, safety, cb, it
     return x, it, resets, res, tol, res <= tol
 
 
-def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30):
+def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30, shift=None, solver=None, cb=None, it0=0,
+            patience: int | None = None):
+    """Newton's method on the potential (exact Hessian), line search on the potential or the residual;
+    ``shift`` (n, 3), N, is subtracted from the out-of-balance forces (the continuation's homotopy);
+    ``patience``: give up when the residual has not halved in that many steps (from the first step's: a
+    first step far from the start may raise it).
+    Returns (x, Newton steps, residual) — the best iterate if it did not reach ``tol``."""
     free = ~fixed.ravel()
+    solver = _Solver() if solver is None else solver
     best_x, best_res = x, res0
 
     def residual(xx):
         g, _, _ = sysm.gradient(xx)
-        R = fext - g
+        R = fext - g if shift is None else fext - g - shift
         R[fixed] = 0.0
         return R
 
     def potential(xx):
-        return sysm.energy(xx) - float(np.sum(fext * xx))
+        p = sysm.energy(xx) - float(np.sum(fext * xx))
+        return p if shift is None else p + float(np.sum(shift[~fixed] * xx[~fixed]))
+
+    def direction(xx, RR):
+        K = sysm.hessian(xx)[free][:, free]
+        diag = np.abs(K.diagonal())
+        reg = 1e-12 * (diag.max() if diag.size else 1.0)
+        try:
+            dx = solver.solve(K + reg * sp.identity(K.shape[0]), RR.ravel()[free])
+        except RuntimeError:
+            return None
+        if not np.all(np.isfinite(dx)):
+            return None
+        step = np.zeros(3 * sysm.n)
+        step[free] = dx
+        return step.reshape(-1, 3)
 
     R = residual(x)
     res = float(np.abs(R).max())
-    for it in range(1, max_it + 1):
+    it = 0
+    halved = [(1, math.inf)]  # (step, residual) each time the residual halved, from the first step's
+    while it < max_it:
         if res <= tol:
-            return x, it - 1, res
-        K = sysm.hessian(x)[free][:, free]
-        diag = np.abs(K.diagonal())
-        shift = 1e-12 * (diag.max() if diag.size else 1.0)
-        try:
-            import scipy.sparse as sp
-
-            dx = _solve_symmetric((K + shift * sp.identity(K.shape[0])).tocsc(), R.ravel()[free])
-        except RuntimeError:
+            return x, it, res
+        if patience is not None and it - halved[-1][0] >= patience:
             break
-        if not np.all(np.isfinite(dx)):
+        step = direction(x, R)
+        if step is None:
             break
-        step = np.zeros(3 * sysm.n)
-        step[free] = dx
-        step = step.reshape(-1, 3)
+        it += 1
         p0 = potential(x)
+        xt = x + step
+        Rt = residual(xt)
+        rt = float(np.abs(Rt).max())
+        ok = math.isfinite(rt) and (rt < res or potential(xt) <= p0 + 1e-12 * abs(p0))
+        if not ok and math.isfinite(rt) and it < max_it:
+            # watchdog (Chamberlain et al. 1982): a full step that rotates bars stretches them (the
+            # potential goes up) and the next full step takes the stretch out; keep both if together
+            # they lower the potential or the residual, else go back and search along the first
+            step2 = direction(xt, Rt)
+            if step2 is not None:
+                x2 = xt + step2
+                R2 = residual(x2)
+                r2 = float(np.abs(R2).max())
+                if math.isfinite(r2) and (r2 < res or potential(x2) <= p0 + 1e-12 * abs(p0)):
+                    it += 1
+                    xt, Rt, rt, ok = x2, R2, r2, True
         alpha = 1.0
-        for _ in range(30):
+        while not ok and alpha > 2.0**-30:
+            alpha *= 0.5
             xt = x + alpha * step
             Rt = residual(xt)
             rt = float(np.abs(Rt).max())
-            if math.isfinite(rt) and (potential(xt) <= p0 + 1e-12 * abs(p0) or rt < res):
-                break
-            alpha *= 0.5
-        else:
+            ok = math.isfinite(rt) and (potential(xt) <= p0 + 1e-12 * abs(p0) or rt < res)
+        if not ok:
             break
         x, R, res = xt, Rt, rt
+        if cb is not None:
+            cb(it0 + it, res)
         if res < best_res:
             best_x, best_res = x, res
+        if res <= 0.5 * halved[-1][1] or it == 1:
+            halved.append((it, res))
     if res > best_res:
-        return best_x, max_it, best_res
-    return x, max_it, res
+        return best_x, it, best_res
+    return x, it, res
 
 
-def _solve_symmetric(K, b):
-    """Solve K x = b for a symmetric K: COLAMD ordering without pivoting (3x less fill than MMD here; fine for a
-    positive definite tangent), with partial pivoting as the fallback for an indefinite one."""
-    for thresh in (0.0, 1.0):
-        try:
-            lu = spla.splu(K, permc_spec="COLAMD", diag_pivot_thresh=thresh, options={"SymmetricMode": True})
-        except RuntimeError:
-            continue
-        x = lu.solve(b)
-        if np.all(np.isfinite(x)) and np.abs(K @ x - b).max() <= 1e-8 * max(np.abs(b).max(), 1e-300):
-            return x
-    raise RuntimeError("singular tangent stiffness")
+class _Solver:
+    """Sparse solves K x = b of one relaxation for a symmetric K (the free-DOF tangent stiffness).
+
+    SuperLU without pivoting (fine for a positive definite tangent) on the minimum-degree ordering of
+    K + Kᵀ, computed at the first factorisation and reused while the size does not change (the Hessian's
+    pattern is the same at every Newton step: 20 % of a factorisation saved); partial pivoting with a fresh
+    ordering is the fallback for an indefinite K. Measured on the 10,087-node demo grid (28,893 DOFs):
+    COLAMD 17.7 M factor entries and 5.4 s, MMD on K + Kᵀ 10.2 M and 2.7 s (loaded machine).
+    """
+
+    def __init__(self):
+        self.inv = None
+
+    def solve(self, K, b):
+        K = sp.csc_matrix(K)
+        m = K.shape[0]
+        opts = {"SymmetricMode": True}
+        if self.inv is not None and len(self.inv) == m:
+            inv = self.inv
+            try:
+                lu = spla.splu(K[inv][:, inv].tocsc(), permc_spec="NATURAL", diag_pivot_thresh=0.0, options=opts)
+                y = lu.solve(b[inv])
+                x = np.empty_like(y)
+                x[inv] = y
+                if _solved(K, x, b):
+                    return x
+            except RuntimeError:
+                pass
+        for thresh in (0.0, 1.0):
+            try:
+                lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=thresh, options=opts)
+            except RuntimeError:
+                continue
+            x = lu.solve(b)
+            if _solved(K, x, b):
+                if thresh == 0.0:
+                    inv = np.empty_like(lu.perm_c)
+                    inv[lu.perm_c] = np.arange(m)
+                    self.inv = inv
+                return x
+        raise RuntimeError("singular tangent stiffness")
+
+
+def _solved(K, x, b) -> bool:
+    return bool(np.all(np.isfinite(x)) and np.abs(K @ x - b).max() <= 1e-8 * max(np.abs(b).max(), 1e-300))
+
+
+#: Newton steps allowed per increment of the Newton-first continuation, and steps without the residual
+#: halving after which the increment is cut
+NEWTON_STEPS = 30
+NEWTON_PATIENCE = 5
+#: smallest fraction of a support step the continuation asks Newton to follow; below it, dynamic
+#: relaxation takes the rest of that step
+MIN_INCREMENT = 1 / 16
+
+
+def _continuation(path, x, steps: int):
+    """Newton-first erection: the support displacement in ``steps`` steps, each followed by Newton.
+
+    Within a step the supports move by a fraction μ of it while the out-of-balance forces R0 of the
+    state at the step's start (zero after an equilibrium; the start geometry's own forces at the first
+    step) are released as (1 - μ) R0: H(x, μ) = R(x; supports(μ)) - (1 - μ) R0 = 0 holds at μ = 0, and
+    at μ = 1 it is the equilibrium of the step. Newton (``NEWTON_STEPS`` at most, line search) follows μ
+    with an increment doubled after a success and divided by 4 after a failure; below
+    ``MIN_INCREMENT``, dynamic relaxation takes the rest of the step and Newton polishes (the DR-first
+    procedure for that step). Intermediate increments are converged to 1e-3 of their initial residual.
+
+    Returns (state, DR iterations, resets, Newton steps, residual, tolerance, message).
+    """
+    dr_it = resets = nit = 0
+    message = ""
+    res, tol = math.inf, 0.0
+    for step in range(1, steps + 1):
+        R0, _ = path.residual(path.place(x, (step - 1) / steps))
+        mu, dmu = 0.0, 1.0
+        while mu < 1.0:
+            m = min(1.0, mu + dmu)
+            trial = path.place(x, (step - 1 + m) / steps)
+            shift = None if m == 1.0 else _scaled(R0, 1.0 - m)
+            _, r0 = path.residual(trial, shift)
+            tol = path.tolerance(trial)
+            goal = tol if m == 1.0 else max(tol, 1e-3 * r0)
+            trial, k, res = path.newton(trial, goal, r0, shift, NEWTON_STEPS, dr_it + nit)
+            nit += k
+            if res <= goal and m == 1.0:  # the tolerance of the equilibrium reached
+                tol = path.tolerance(trial)
+                if res > tol:
+                    trial, k, res = path.newton(trial, tol, res, None, NEWTON_STEPS, dr_it + nit)
+                    nit += k
+                    goal = tol
+            if res <= goal:
+                x, mu, dmu = trial, m, 2.0 * dmu
+                continue
+            dmu *= 0.25
+            if dmu >= MIN_INCREMENT:
+                continue
+            # Newton cannot follow this step: dynamic relaxation takes the rest of it, Newton polishes
+            trial = path.place(x, step / steps)
+            trial, it, rs, res, tol_dr, ok = path.dr(trial, path.dr_rtol, dr_it)
+            dr_it += it
+            resets += rs
+            tol = path.tolerance(trial)
+            trial, k, res = path.newton(trial, tol, res, None, 30, dr_it + nit)
+            nit += k
+            if res > tol:  # as the DR-first path: relax to the full tolerance, polish again
+                trial, it, rs, res, tol_dr, ok = path.dr(trial, path.rtol, dr_it)
+                dr_it += it
+                resets += rs
+                trial, k, res = path.newton(trial, tol, res, None, 30, dr_it + nit)
+                nit += k
+            if res > tol and step < steps:
+                message = f"support step {step}/{steps} did not reach equilibrium"
+            x, mu = trial, 1.0
+    return x, dr_it, resets, nit, res, tol, message
+
+
+def _scaled(R, k: float):
+    """k R for the out-of-balance forces of either rod model ((n, 3) array, or a tuple of arrays)."""
+    return tuple(k * r for r in R) if isinstance(R, tuple) else k * R
+
+
+class _RodPath:
+    """The 3-DOF rods as seen by :func:`_continuation` (states: (n, 3) positions)."""
+
+    def __init__(self, sysm, fext, fixed, supports, sup0, targets, rtol, atol, max_iterations, safety, dr_rtol,
+                 cb, solver):
+        self.sysm, self.fext, self.fixed = sysm, fext, fixed
+        self.supports, self.sup0, self.targets = supports, sup0, targets
+        self.rtol, self.atol, self.max_iterations, self.safety = rtol, atol, max_iterations, safety
+        self.dr_rtol, self.cb, self.solver = max(rtol, dr_rtol), cb, solver
+
+    def place(self, x, fraction):
+        x = x.copy()
+        x[self.supports] = self.sup0 + (self.targets - self.sup0) * fraction
+        return x
+
+    def residual(self, x, shift=None):
+        g, _, _ = self.sysm.gradient(x)
+        R = self.fext - g if shift is None else self.fext - g - shift
+        R[self.fixed] = 0.0
+        return R, float(np.abs(R).max())
+
+    def tolerance(self, x):
+        _, N, kb = self.sysm.gradient(x)
+        return max(self.rtol * _scale(self.sysm, x, self.fext, N, kb), self.atol)
+
+    def newton(self, x, tol, res0, shift, max_it, it0):
+        return _newton(self.sysm, x, self.fext, self.fixed, tol, res0, max_it=max_it, shift=shift,
+                       solver=self.solver, cb=self.cb, it0=it0, patience=NEWTON_PATIENCE)
+
+    def dr(self, x, rtol, it0):
+        return _dynamic_relaxation(self.sysm, x, self.fext, self.fixed, rtol, self.atol,
+                                   max(self.max_iterations - it0, 1), self.safety, self.cb, it0)
 
 
 def _result(model, sysm, x, fext, fixed, converged, message, iterations, res, tol, resets, nit, term,
