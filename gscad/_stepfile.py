@@ -270,16 +270,25 @@ _HEADER_END = re.compile(rb"'(?:[^']|'')*'|\nENDSEC;\nDATA;\n")
 _DATA_END = b"ENDSEC;\nEND-ISO-10303-21;\n"
 
 
-def _instances(data: bytes) -> list[bytes] | None:
-    """The entity instances of a DATA section as OpenCascade writes it (each ends with ';' and a line
-    end), or None when a string holds ';' and a line end (a long string broken over lines), which the
-    quick split would take for the end of an instance."""
-    if any(b";\n" in s for s in _STRING.findall(data) if b"\n" in s):
+def _split_tail(data: bytes, n: int, lo: int) -> tuple[bytes, list[bytes]] | None:
+    """A DATA section of ``n`` instances as OpenCascade writes it (each ends with ';' and a line end,
+    instance k is #k+1) cut before instance ``lo``: (the text of instances 0 .. lo-1, [instance lo, ...,
+    instance n-1]). None when it is not laid out so, or when a string holds ';' and a line end (a long
+    string broken over lines), which the split would take for the end of an instance."""
+    if b";\n" in b"\0".join(_STRING.findall(data)):
         return None
-    parts = data.split(b";\n")
-    if parts[-1] != b"":
+    if data.count(b";\n") != n or not data.endswith(b";\n"):
         return None
-    return [p + b";\n" for p in parts[:-1]]
+    if lo == 0:
+        kept, tail = b"", data[:-2].split(b";\n")
+    else:
+        parts = data[:-2].rsplit(b";\n", n - lo)
+        kept, tail = parts[0] + b";\n", parts[1:]
+        if not kept.startswith(b"#1 = "):
+            return None
+    if any(not c.startswith(b"#%d = " % (lo + 1 + j)) for j, c in enumerate(tail)):
+        return None
+    return kept, [c + b";\n" for c in tail]
 
 
 def permute_data_section(text: bytes, order: list[int]) -> bytes | None:
@@ -293,35 +302,32 @@ def permute_data_section(text: bytes, order: list[int]) -> bytes | None:
         if m.group(0).startswith(b"\n"):
             head = m.end()
             break
-    if head is None or not text.endswith(_DATA_END):
-        return None
-    chunks = _instances(text[head:len(text) - len(_DATA_END)])
     n = len(order)
-    if chunks is None or len(chunks) != n or sorted(order) != list(range(n)):
-        return None
-    if any(not c.startswith(b"#%d = " % (k + 1)) for k, c in enumerate(chunks)):
+    if head is None or not text.endswith(_DATA_END) or sorted(order) != list(range(n)):
         return None
     moved = [k for k in range(n) if order[k] != k]
+    lo = moved[0] if moved else n  # entities before lo keep their place and number
+    split = _split_tail(text[head:len(text) - len(_DATA_END)], n, lo)
+    if split is None:
+        return None
     if not moved:
         return text
-    lo = moved[0]  # entities before lo keep their place and number
+    kept, tail = split
     new_number = {order[k] + 1: k + 1 for k in moved}
-    # only references to a moved entity change: find them in the part that stays (they are numbers > lo)
-    digits = len(str(lo + 1))
 
     def renumber(m: re.Match) -> bytes:
         if m.group(1) is None:  # a string: a '#' in it is no reference
             return m.group(0)
         return b"#%d" % new_number.get(int(m.group(1)), int(m.group(1)))
 
-    out = [text[:head]]
-    kept = b"".join(chunks[:lo])
-    if any(int(x) > lo for x in re.findall(rb"#(\d{%d,})" % digits, kept)):
+    # a reference to a moved entity in the part that stays is a number > lo (the writer puts none
+    # there: the presentations come last): found with C-level scans, renumbered only if there is one
+    digits = len(b"%d" % (lo + 1))
+    found = re.findall(rb"#(\d{%d,})" % digits, kept)
+    if found and (len(max(found, key=len)) > digits or int(max(found)) > lo):
         kept = _TOKEN.sub(renumber, kept)
-    out.append(kept)
-    out.append(_TOKEN.sub(renumber, b"".join(chunks[order[k]] for k in range(lo, n))))
-    out.append(_DATA_END)
-    return b"".join(out)
+    return b"".join([text[:head], kept, _TOKEN.sub(renumber, b"".join(tail[order[k] - lo] for k in range(lo, n))),
+                     _DATA_END])
 
 
 def _number_assembly_links(entities: list) -> None:

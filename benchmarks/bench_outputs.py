@@ -1,0 +1,176 @@
+"""Benchmark of the outputs stage of the demo (gscad.pipeline_outputs.write_outputs) and of its parts.
+
+Runs the demo design (no output folder), then times ``write_outputs`` whole and each group of files
+again on their own: every STEP file, the DXF files, each figure, glTF, the cutting lists, the
+analysis files (GSA) and the report. Baseline in the same run: the colour blocks of the gridshell's
+STEP model put in order by the former route (``canonical_presentation_order``, one ``ChangeOrder``
+per run of entities) against the one-pass permutation of the written file, with the bytes of both
+compared. Prints ``name: value unit`` lines and the machine's load average.
+
+Run: python benchmarks/bench_outputs.py
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def _load() -> str:
+    return "load average: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def _timed(name: str, fn, *args, **kw):
+    t = time.perf_counter()
+    out = fn(*args, **kw)
+    print(f"{name}: {time.perf_counter() - t:.2f} s", flush=True)
+    return out
+
+
+def bench_reorder(fab, folder: Path) -> None:
+    """The gridshell's STEP colour order: ChangeOrder on the model (former route) vs the written file
+    permuted in one pass; the same bytes."""
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.Interface import Interface_Static
+    from OCP.STEPCAFControl import STEPCAFControl_Controller, STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_Controller, STEPControl_StepModelType
+    from OCP.XSControl import XSControl_WorkSession
+
+    from gscad import _occ, _stepfile
+    from gscad.fabrication.step import to_build123d
+    from gscad.units import unit_scale
+
+    shape = to_build123d(fab.layered, bracing=fab.bracing, section=fab.section, unit="m")
+
+    def transferred():
+        doc = _stepfile.build123d_document(shape, unit_scale("m"))
+        STEPCAFControl_Controller.Init_s()
+        STEPControl_Controller.Init_s()
+        Interface_Static.SetIVal_s("write.surfacecurve.mode", 1)
+        Interface_Static.SetIVal_s("write.precision.mode", 0)
+        writer = STEPCAFControl_Writer(XSControl_WorkSession(), False)
+        for mode in (writer.SetColorMode, writer.SetLayerMode, writer.SetNameMode):
+            mode(True)
+        assert writer.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs)
+        model = writer.Writer().Model()
+        _stepfile._set_header(model, shape.label)
+        return writer, model
+
+    with _occ.quiet():
+        writer, model = transferred()
+        entities = _stepfile._entities(model)
+        t = time.perf_counter()
+        order = _stepfile.canonical_order(model, entities)
+        t_order = time.perf_counter() - t
+        _stepfile._number_assembly_links([entities[i] for i in order])
+        t = time.perf_counter()
+        _stepfile.canonical_presentation_order(model)
+        writer.Writer().WS().ComputeGraph(True)
+        t_old = time.perf_counter() - t
+        assert writer.Write(str(folder / "old.step")) == IFSelect_ReturnStatus.IFSelect_RetDone
+
+        writer, model = transferred()
+        entities = _stepfile._entities(model)
+        order = _stepfile.canonical_order(model, entities)
+        _stepfile._number_assembly_links([entities[i] for i in order])
+        assert writer.Write(str(folder / "new.step")) == IFSelect_ReturnStatus.IFSelect_RetDone
+        t = time.perf_counter()
+        text = (folder / "new.step").read_bytes()
+        new = _stepfile.permute_data_section(text, order)
+        t_new = time.perf_counter() - t
+    n_moves = sum(1 for k in range(1, len(order)) if order[k] != order[k - 1] + 1)
+    print(f"gridshell_step_entities: {len(order)} (colour tail {sum(o != k for k, o in enumerate(order))} moved, "
+          f"{n_moves} runs)")
+    print(f"gridshell_step_order_computed: {t_order:.2f} s")
+    print(f"gridshell_step_reorder_changeorder (former route): {t_old:.2f} s")
+    print(f"gridshell_step_reorder_text_pass (now): {t_new:.2f} s")
+    print(f"gridshell_step_reorder_speedup: {t_old / max(t_new, 1e-9):.0f} x")
+    print(f"gridshell_step_same_bytes: {new == (folder / 'old.step').read_bytes()}")
+
+
+def bench_parts(design, folder: Path) -> None:
+    """Each group of files of write_outputs, on its own."""
+    from gscad._files import save_figure
+    from gscad.analysis import gsa
+    from gscad.compass.plots import plot_mesh_3d, plot_mesh_uv
+    from gscad.compass.search_plots import plot_trials, structural_marks
+    from gscad.fabrication import dxf as dxf_mod
+    from gscad.fabrication import gltf as gltf_mod
+    from gscad.fabrication import step as step_mod
+    from gscad.pipeline_outputs import build_report, write_outputs
+
+    fab, res = design.fabrication, design.analysis_result
+    _timed("shape_target_step", design.target.write, folder / "target.step")
+    figures = {"curvature": lambda: design.curvature.plot(),
+               "mesh_3d": lambda: plot_mesh_3d(design.trimmed),
+               "mesh_uv": lambda: plot_mesh_uv(design.grid),
+               "flat_grid": lambda: fab.flat.plot(bracing=fab.bracing)}
+    if design.fairing is not None:
+        figures["curvature_faired"] = lambda: design.curvature_faired.plot()
+    if design.search is not None:
+        figures["search_trials"] = lambda: plot_trials(design.search, **structural_marks(design.structural_choice))
+    if res is not None:
+        figures["stress"] = lambda: res.erected.figure()
+    total = 0.0
+    for name, make in figures.items():
+        t = time.perf_counter()
+        fig = make()
+        t_make = time.perf_counter() - t
+        save_figure(fig, folder / f"{name}.png")
+        t_all = time.perf_counter() - t
+        total += t_all
+        print(f"figure_{name}: {t_all:.2f} s (drawn {t_make:.2f} s, saved {t_all - t_make:.2f} s)")
+    print(f"figures_total: {total:.2f} s")
+    _timed("fabrication_gridshell_step", step_mod.export_step, fab.layered, folder / "gridshell.step",
+           bracing=fab.bracing, section=fab.section)
+    _timed("fabrication_gridshell_axes_step", step_mod.export_step, fab.layered, folder / "axes.step",
+           bracing=fab.bracing, section=fab.section, solids=False)
+    _timed("fabrication_flat_grid_step", step_mod.export_step_flat, fab.flat, folder / "flat_grid.step",
+           layer_offset=fab.layered.layer_offset, section=fab.section)
+    _timed("fabrication_tube_solids (gridshell)", lambda: [step_mod.tube_solid(b.axis, fab.section)
+                                                           for b in fab.layered.bars])
+    _timed("fabrication_dxf_flat", dxf_mod.export_dxf_flat, fab.flat, folder / "flat.dxf", cutting=fab.cutting,
+           bracing=fab.bracing, bracing_cutting=fab.bracing_cutting)
+    _timed("fabrication_dxf_3d", dxf_mod.export_dxf_3d, fab.layered, folder / "g3d.dxf", bracing=fab.bracing)
+    _timed("fabrication_gltf", gltf_mod.export_gltf, fab.layered, folder / "g.glb", bracing=fab.bracing,
+           section=fab.section)
+    _timed("fabrication_everything_but_step_gltf_dxf_plot", fab.export, folder / "fab", step=False, gltf=False,
+           dxf=False, plot=False)
+    if res is not None:
+        _timed("analysis_gsa", gsa.write, res.model, folder / "model.gwa", erected=res.erected, loads=res.loads)
+    files = _timed("outputs_stage_total (write_outputs)", write_outputs, design, folder / "out")
+    from gscad import _stepfile
+
+    keeps_layout = _stepfile.keeps_layout
+    _stepfile.keeps_layout = lambda order: False  # the former route: ChangeOrder on the model
+    try:
+        _timed("outputs_stage_total_former_step_route (baseline)", write_outputs, design, folder / "former")
+    finally:
+        _stepfile.keeps_layout = keeps_layout
+    same = [name for name in files if name != "timings.json"
+            and (folder / "out" / name).read_bytes() == (folder / "former" / name).read_bytes()]
+    print(f"outputs_same_bytes_as_former_route: {len(same)} of {len(files) - 1} files")
+    _timed("report_build_and_write", lambda: build_report(design, files).write(folder / "out"))
+
+
+def main() -> None:
+    from gscad.pipeline import Design
+
+    print(_load(), flush=True)
+    design = Design.demo()
+    _timed("demo_run_without_outputs", design.run)
+    print(_load(), flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        bench_reorder(design.fabrication, folder)
+        print(_load(), flush=True)
+        bench_parts(design, folder)
+    print(_load(), flush=True)
+
+
+if __name__ == "__main__":
+    main()
