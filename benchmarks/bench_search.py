@@ -1,12 +1,16 @@
-"""Benchmark of the guide-curve search on the built-in demo (gscad.data.demo).
+"""Benchmark of the guide-curve search on the built-in demo (gscad.data.demo): parallel efficiency.
 
-1,000 trials (a trial = guides + compass net + coverage + stress) at 1.0 m and 0.5 m pitch, serially
-and with a 2-process pool. Prints ``name: value unit`` lines and ``ratio:`` lines (pool vs serial, the
-baseline measured in the same run). Target: <= 20 s for 1,000 trials at 1.0 m. The trial chosen is
-printed for each run: serial and pooled runs must choose the same one (the search compares values at
-SIGNIFICANT_DIGITS significant digits, ties broken by trial number).
+1,000 trials (a trial = guides + compass net + coverage + stress) at 1.0 m pitch, in one run: serially (the
+baseline), with a process pool of 2 workers and on a dask ``LocalCluster`` of 2 worker processes (one
+thread each; started before the clock, its start-up printed apart). Prints ``name: value unit`` lines:
+wall times, the ratio of each to the serial wall (target >= 1.7 with 2 workers), the CPU seconds of the
+parent and of the workers, the load average before and after each run (other users share the cores), the
+serial fraction of the search (wall outside the trial evaluation, from the serial run), the per-task
+overhead of each executor (a task that does nothing, median of 30), the CPU that 1 and 2 busy processes of
+this session get (the ceiling of the ratio on a shared machine right now), and whether each table equals
+the serial one (it must: the search splits each phase into the same fixed groups whatever runs them).
 
-    python benchmarks/bench_search.py [--trials 1000] [--pitches 1.0,0.5] [--workers 2]
+    python benchmarks/bench_search.py [--trials 1000] [--pitches 1.0] [--workers 2] [--no-dask]
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import argparse
 import math
 import os
 import resource
+import statistics
 import time
 
 
@@ -24,13 +29,54 @@ def _cpu() -> float:
     return a.ru_utime + a.ru_stime + b.ru_utime + b.ru_stime
 
 
+def _load() -> str:
+    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _noop() -> int:
+    return 0
+
+
+def _worker_cpu() -> float:
+    return time.process_time()
+
+
+def _spin(seconds: float) -> float:
+    """Busy-loop for ``seconds`` of wall time; the CPU seconds this process got meanwhile."""
+    c, end = time.process_time(), time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
+    return time.process_time() - c
+
+
+def _cpu_share(processes: int, seconds: float = 3.0) -> float:
+    """CPU seconds per wall second that ``processes`` busy processes of this session get together: the
+    speed-up the machine grants right now is share(n) / share(1) (Linux's autogroup gives a session one
+    share of a busy machine, however many processes it runs)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(processes) as pool:
+        return sum(pool.map(_spin, [seconds] * processes)) / seconds
+
+
+def _same(a: dict, b: dict) -> bool:
+    import numpy as np
+
+    from gscad.compass.search import TABLE_COLUMNS
+
+    return all((a[c] == b[c]) if isinstance(a[c], list) else np.array_equal(a[c], b[c]) for c in TABLE_COLUMNS)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=1000)
-    ap.add_argument("--pitches", default="1.0,0.5")
+    ap.add_argument("--pitches", default="1.0")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--no-dask", action="store_true", help="skip the dask LocalCluster run")
     args = ap.parse_args()
+    nw = args.workers
 
+    import gscad.compass._search_engine as engine
     from gscad.compass.search import SearchSpace, search_guides
     from gscad.data import demo
 
@@ -38,36 +84,97 @@ def main() -> None:
     domain, target, cutting = demo.domain_surface(), demo.target_surface(), demo.cutting()
     print(f"demo_setup: {time.perf_counter() - t:.2f} s")
     print(f"machine_cores: {os.cpu_count()}")
-    from gscad.compass._search_trials import SIGNIFICANT_DIGITS, quantise
-
-    print(f"search_resolution: {SIGNIFICANT_DIGITS} significant digits")
-    t = time.perf_counter()
-    for k in range(100_000):
-        quantise(0.123456789 + k)
-    print(f"quantise_cost: {(time.perf_counter() - t) * 10:.2f} µs per value (a trial quantises 3-4)")
-    print(f"load_average_1min: {os.getloadavg()[0]:.2f} processes (other users share the cores)")
+    print(f"load_average_1_5_15min: {_load()} (other users share the cores)")
     space = SearchSpace(crossing=(math.radians(70), math.radians(110)), kinds=("geodesic", "planar"))
+    kw = dict(space=space, seed=0, cutting=cutting)
+    search_guides(domain, target, 2.0, demo.tube(), demo.material(), trials=16, max_workers=1, **kw)  # imports
+
+    client = cluster = None
+    if not args.no_dask:
+        import distributed
+
+        t = time.perf_counter()
+        cluster = distributed.LocalCluster(n_workers=nw, processes=True, threads_per_worker=1,
+                                           dashboard_address=None, silence_logs=40)
+        client = distributed.Client(cluster)
+        client.run(lambda: __import__("gscad.compass.search"))  # the workers import gscad before the clock
+        search_guides(domain, target, 2.0, demo.tube(), demo.material(), trials=32, scheduler=client, **kw)
+        print(f"dask_cluster_startup: {time.perf_counter() - t:.2f} s ({nw} worker processes and a warm-up "
+              "search, not timed below)")
+        lat = []
+        for _ in range(30):
+            t = time.perf_counter()
+            client.submit(_noop, pure=False).result()
+            lat.append(time.perf_counter() - t)
+        print(f"dask_task_overhead: {1e3 * statistics.median(lat):.2f} ms per task (median of 30)")
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(nw) as pool:
+        pool.submit(_noop).result()
+        lat = []
+        for _ in range(30):
+            t = time.perf_counter()
+            pool.submit(_noop).result()
+            lat.append(time.perf_counter() - t)
+    print(f"pool_task_overhead: {1e3 * statistics.median(lat):.2f} ms per task (median of 30)")
+    try:
+        autogroup = open("/proc/sys/kernel/sched_autogroup_enabled").read().strip()
+    except OSError:
+        autogroup = "unknown"
+    one, many = _cpu_share(1), _cpu_share(nw)
+    print(f"cpu_share_1_process: {one:.2f} cores (busy loop, 3 s; load {_load()})")
+    print(f"cpu_share_{nw}_processes: {many:.2f} cores (busy loops, 3 s; load {_load()})")
+    print(f"ceiling_ratio: {many / one:.2f} (the most {nw} workers can gain over 1 right now; "
+          f"sched_autogroup_enabled = {autogroup})")
+
     for pitch in (float(p) for p in args.pitches.split(",")):
-        times = {}
-        for workers in (1, args.workers):
+        runs = [("serial", {"max_workers": 1}), (f"pool_{nw}", {"max_workers": nw})]
+        if client is not None:
+            runs.append((f"dask_{nw}", {"scheduler": client}))
+        walls, tables = {}, {}
+        for name, how in runs:
+            tag = f"pitch_{pitch:g}m_{name}"
+            evaluating = [0.0]
+            real = engine._evaluate
+            if name == "serial":  # the time spent evaluating trials (the rest is the serial fraction)
+                def timed(problem, group, _real=real):
+                    t0 = time.perf_counter()
+                    out = _real(problem, group)
+                    evaluating[0] += time.perf_counter() - t0
+                    return out
+
+                engine._evaluate = timed
+            w0 = sum(client.run(_worker_cpu).values()) if name.startswith("dask") else 0.0
+            load0 = _load()
             t, c = time.perf_counter(), _cpu()
-            res = search_guides(domain, target, pitch, demo.tube(), demo.material(), space=space,
-                                trials=args.trials, seed=0, max_workers=workers, cutting=cutting)
+            try:
+                res = search_guides(domain, target, pitch, demo.tube(), demo.material(), trials=args.trials, **how,
+                                    **kw)
+            finally:
+                engine._evaluate = real
             dt, dc = time.perf_counter() - t, _cpu() - c
-            times[workers] = dt
-            tag = f"pitch_{pitch:g}m_workers_{workers}"
+            wc = sum(client.run(_worker_cpu).values()) - w0 if name.startswith("dask") else 0.0
+            walls[name], tables[name] = dt, res.table
+            print(f"{tag}_load_before_after: {load0} -> {_load()}")
             print(f"{tag}_wall: {dt:.2f} s")
-            print(f"{tag}_trials: {res.nfev} trials")
+            print(f"{tag}_trials: {res.nfev} trials ({res.n_feasible} feasible)")
             print(f"{tag}_rate: {res.nfev / dt:.1f} trials/s")
-            print(f"{tag}_cpu: {dc:.2f} s")
-            print(f"{tag}_cpu_per_trial: {1e3 * dc / max(res.nfev, 1):.2f} ms")
-            print(f"{tag}_feasible: {res.n_feasible} trials")
-            print(f"{tag}_best_coverage: {100 * float(res.table['coverage'].max()):.3f} %")
-            if res.best is not None:
-                print(f"{tag}_best_utilisation: {res.best['max_utilisation']:.3f}")
+            print(f"{tag}_cpu: {dc + wc:.2f} s (this process and the workers)")
+            print(f"{tag}_cpu_per_trial: {1e3 * (dc + wc) / max(res.nfev, 1):.2f} ms")
+            if name == "serial":
+                print(f"{tag}_serial_fraction: {100 * (dt - evaluating[0]) / dt:.2f} % "
+                      f"({dt - evaluating[0]:.2f} s outside the trial evaluation)")
+            if res.x is not None:
                 print(f"{tag}_chosen_trial: {res.x['trial']}")
-        ratio = times[1] / times[args.workers]
-        print(f"ratio: {ratio:.2f} (pitch {pitch:g} m, serial wall / {args.workers}-worker wall)")
+            if name != "serial":
+                ratio = walls["serial"] / dt
+                print(f"ratio: {ratio:.2f} (pitch {pitch:g} m, serial wall / {name} wall; efficiency "
+                      f"{100 * ratio / nw:.0f} % of {nw} workers; target >= 1.7)")
+                print(f"{tag}_same_table_as_serial: {_same(tables['serial'], res.table)}")
+    if client is not None:
+        client.close()
+        cluster.close()
+    print(f"load_average_end: {_load()}")
 
 
 if __name__ == "__main__":

@@ -527,6 +527,8 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
             owned.shutdown(wait=not interrupted, cancel_futures=True)
         if client_owned:
             client.close()
+        elif client is not None:  # the caller's Client: drop the payload from its workers
+            client.cancel(shared)
     if cutting is None:  # a Cut trims by its kept piece(s); a cutting surface by its kept side
         cand = target if _is_cut(target) else getattr(target, "cutting", target)
         cutting = cand if hasattr(cand, "signed_distance") else None
