@@ -19,11 +19,12 @@ __all__ = ["objective"]
 
 
 @njit(cache=True, nogil=True)
-def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, target, eps,
+def objective(d, p0w, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, target, eps,
               inv_l2, free, dirs_w, grad):  # pragma: no cover - compiled
     """Value of the fairing objective; its gradient w.r.t. d goes into ``grad`` (m,).
 
-    Pw: (nu, nv, 3) homogeneous poles w P of the moved surface. iu0: (Nu,) int first non-zero basis
+    d: (m,) pole moves, m, along dirs_w / w; p0w: (nu, nv, 3) homogeneous poles w P of the surface
+    (d = 0). iu0: (Nu,) int first non-zero basis
     function of each u sample; bu: (Nu, 3, p+1) its values and first two derivatives (iv0, bv: v).
     W: (6, Nu, Nv) the weight sums of the derivatives (0,0), (1,0), (0,1), (2,0), (1,1), (0,2) (1, 0, ...
     for a non-rational surface). s0: (Nu, Nv, 3) the original points; d0b: (3, Nu, Nv, 3) the original
@@ -31,7 +32,11 @@ def objective(Pw, iu0, bu, iv0, bv, W, s0, d0b, a, valid, bend, mu, lam, r_min, 
     (3, Nu, Nv) thin-plate weights; mu: (Nu, Nv) multipliers; inv_l2 = 1 / l². free: (m, 2) int;
     dirs_w: (m, 3) the pole directions times the pole weights.
     """
-    nu, nv = Pw.shape[0], Pw.shape[1]
+    nu, nv = p0w.shape[0], p0w.shape[1]
+    Pw = p0w.copy()  # the moved poles
+    for m in range(free.shape[0]):
+        for c in range(3):
+            Pw[free[m, 0], free[m, 1], c] += d[m] * dirs_w[m, c]
     Nu, Nv = iu0.shape[0], iv0.shape[0]
     p1, q1 = bu.shape[2], bv.shape[2]
     # forward, first sum: T[a, k, j, c] = sum_r Bu_k(u_a)_r Pw[iu0_a + r, j, c]

@@ -166,6 +166,7 @@ class _Model:
         self._bend = np.ascontiguousarray(np.stack([self.bend[kl] for kl in ((2, 0), (1, 1), (0, 2))]))
         self._dirs_w = np.ascontiguousarray(self.dirs * self.w[free[:, 0], free[:, 1]][:, None])
         self._free = np.ascontiguousarray(free, dtype=np.int64)
+        self._p0w = np.ascontiguousarray(self.p0 * self.w[..., None])
 
     def update_multipliers(self, d: np.ndarray, lam: float) -> None:
         """mu <- max(0, mu + lam g): the first-order multiplier update of the augmented Lagrangian."""
@@ -293,7 +294,7 @@ class _Model:
         from gscad.surfaces._fairing_kernel import objective
 
         grad = np.empty(len(self.free))
-        f = objective(np.ascontiguousarray(self.poles(d) * self.w[..., None]), self.iu0, self.bu_nz, self.iv0,
+        f = objective(np.ascontiguousarray(d, dtype=float), self._p0w, self.iu0, self.bu_nz, self.iv0,
                       self.bv_nz, self._W, self.s0, self._d0b, self.a, self.valid, self._bend, self.mu,
                       float(lam), float(self.r_min), float(self.target), float(self.eps),
                       1.0 / self.length**2, self._free, self._dirs_w, grad)
