@@ -179,7 +179,7 @@ def _tail_runs(entities: list) -> tuple[int, list[list], list[int]] | None:
     first = next((i for i, e in enumerate(entities) if isinstance(e, _MDGPR)), None)
     if first is None:
         return None
-    position = {id(e): i for i, e in enumerate(entities)}
+    position = dict(zip(map(id, entities), range(n)))
 
     def where(entity: Any) -> int:
         return position.get(id(entity), n) if entity is not None else n
