@@ -120,7 +120,10 @@ def _basis(knots: np.ndarray, degree: int, n_poles: int,
 
 
 class _Model:
-    """Surface derivatives on a tensor sample grid as a function of normal pole moves d, and the adjoint."""
+    """Surface derivatives on a tensor sample grid as a function of normal pole moves d, and the adjoint.
+
+    ``objective`` (what L-BFGS-B calls) is the compiled kernel of gscad.surfaces._fairing_kernel;
+    ``reference_objective`` the same function by numpy array operations (its test reference)."""
 
     def __init__(self, surface: "Surface", free: np.ndarray, su: np.ndarray, sv: np.ndarray, r_min: float,
                  target: float, length: float, smoothing: float = 0.0) -> None:

@@ -421,6 +421,36 @@ def test_dome_on_the_ground_keep_largest():
     assert back.keep == (0.5, 0.5) and back.area == pytest.approx(area, rel=1e-8)
 
 
+_CUT_WITHOUT_BUILD123D = """
+import sys
+import numpy as np
+from gscad.surfaces import Plane, Surface, cut, extend
+x, y = np.meshgrid(np.linspace(-6, 6, 7), np.linspace(-4, 4, 6), indexing="ij")
+srf = Surface.from_points(np.stack([x, y, 3 * (1 - (x / 6) ** 2) * (1 - (y / 4) ** 2)], -1))
+c = cut(extend(srf, 1.5), Plane(z=0.0), keep="largest")
+print(len(c.face_shapes), len(c.dropped_shapes), "build123d" in sys.modules)
+"""
+
+
+def test_cut_builds_build123d_objects_only_when_asked():
+    # the domain stage does not pay build123d's import (seconds): in a fresh interpreter a cut
+    # leaves it unimported; its build123d Faces and Edges wrap the very OCC shapes the Cut keeps
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _CUT_WITHOUT_BUILD123D], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["1", "4", "False"]  # the dome kept, its four corner ears dropped
+    d = extend(dome(6.0, 4.0, 3.0), 1.5)
+    c = cut(d, Plane(z=0.0), keep="largest")
+    assert c.face is c.faces[0] and c.face.wrapped.IsSame(c.face_shapes[0])
+    assert len(c.outline_edges) == len(c.edge_shapes) >= 1
+    assert all(e.wrapped.IsSame(s) for e, s in zip(c.outline_edges, c.edge_shapes))
+    assert len(c.dropped) == len(c.dropped_shapes) == 4
+    assert all(f.wrapped.IsSame(s) for f, s in zip(c.dropped, c.dropped_shapes))
+    assert c.face.area == pytest.approx(c.area, rel=1e-3)  # build123d's own (coarse) area of the kept face
+
+
 def test_dome_cut_by_a_vertical_cylinder():
     # kept: the part of the dome inside the cylinder x² + y² = r² (its normal Su × Sv points
     # outwards, so flip=True). The cylinder's seam is at the angle 0.3, where Surface.closest_point
