@@ -67,6 +67,7 @@ def bench_reorder(fab, folder: Path) -> None:
         order = _stepfile.canonical_order(model, entities)
         t_order = time.perf_counter() - t
         _stepfile._number_assembly_links([entities[i] for i in order])
+        _stepfile._name_generated_products([entities[i] for i in order])
         t = time.perf_counter()
         _stepfile.canonical_presentation_order(model)
         writer.Writer().WS().ComputeGraph(True)
@@ -77,6 +78,7 @@ def bench_reorder(fab, folder: Path) -> None:
         entities = _stepfile._entities(model)
         order = _stepfile.canonical_order(model, entities)
         _stepfile._number_assembly_links([entities[i] for i in order])
+        _stepfile._name_generated_products([entities[i] for i in order])
         assert writer.Write(str(folder / "new.step")) == IFSelect_ReturnStatus.IFSelect_RetDone
         t = time.perf_counter()
         text = (folder / "new.step").read_bytes()
@@ -153,7 +155,8 @@ def bench_parts(design, folder: Path) -> None:
         _stepfile.keeps_layout = keeps_layout
     same = [name for name in files if name != "timings.json"
             and (folder / "out" / name).read_bytes() == (folder / "former" / name).read_bytes()]
-    print(f"outputs_same_bytes_as_former_route: {len(same)} of {len(files) - 1} files")
+    print(f"outputs_same_bytes_as_former_route: {len(same)} of {len(files) - 1} files "
+          f"(differ: {sorted(set(files) - set(same) - {'timings.json'})})")
     _timed("report_build_and_write", lambda: build_report(design, files).write(folder / "out"))
 
 

@@ -14,7 +14,9 @@ OpenCascade's STEP writer is not reproducible as it stands:
   number changes its length, :func:`keeps_layout`), else reorders the model before writing it
   (:func:`canonical_presentation_order`, whose ``ChangeOrder`` calls each shift the whole entity list);
 * the assembly links (NEXT_ASSEMBLY_USAGE_OCCURRENCE) take their ids from a counter that lives as
-  long as the process: they are numbered 1, 2, ... in file order;
+  long as the process, and so do the names of the products OpenCascade names itself ("Open CASCADE
+  STEP translator 8.0 <serial>", e.g. the support points of the centre lines): both are numbered
+  1, 2, ... in file order;
 * the writer reads its options from OCC's global statics, which any other code in the process may have
   set: the ones that change the geometry written are set here on every write.
 
@@ -53,6 +55,7 @@ __all__ = ["STEP_TIMESTAMP", "step_timestamp", "build123d_document", "write_docu
 STEP_TIMESTAMP = "1970-01-01T00:00:00"
 
 _MDGPR = StepVisual_MechanicalDesignGeometricPresentationRepresentation
+_GENERATED_NAME = "Open CASCADE STEP translator "
 
 
 def step_timestamp() -> str:
@@ -343,6 +346,23 @@ def _number_assembly_links(entities: list) -> None:
             e.SetId(TCollection_HAsciiString(str(k)))
 
 
+def _name_generated_products(entities: list) -> None:
+    """Number the products OpenCascade names itself 1, 2, ... in file order: it calls a product it
+    makes (the free vertices of a compound, e.g. the support points of the centre lines) "Open CASCADE
+    STEP translator <version> <serial>", the serial from a counter that lives as long as the process."""
+    from OCP.StepBasic import StepBasic_Product
+
+    k = 0
+    for e in entities:
+        if isinstance(e, StepBasic_Product) and e.Name().ToCString().startswith(_GENERATED_NAME):
+            k += 1
+            old = e.Name().ToCString()
+            name = TCollection_HAsciiString(f"{old.rsplit(' ', 1)[0]} {k}")
+            if e.Id().ToCString() == old:
+                e.SetId(name)
+            e.SetName(name)
+
+
 def _set_header(model: Any, name: str | None) -> None:
     header = APIHeaderSection_MakeHeader(model)
     if not header.IsDone():  # a model without a header yet: make a consistent one
@@ -380,7 +400,9 @@ def write_document(doc: TDocStd_Document, path: str, *, name: str | None = None)
         in_text = order is not None and keeps_layout(order)
         if order is not None and not in_text:
             _reorder_model(writer, model)
-        _number_assembly_links(entities if order is None else [entities[i] for i in order])
+        in_file = entities if order is None else [entities[i] for i in order]
+        _number_assembly_links(in_file)
+        _name_generated_products(in_file)
         if writer.Write(str(path)) != IFSelect_ReturnStatus.IFSelect_RetDone:
             return False
         if not in_text:

@@ -108,3 +108,24 @@ def test_dxf_classes_in_a_fixed_order():
     assert names[0] == "ACDBDICTIONARYWDFLT"  # ezdxf's required classes first, in ezdxf's order
     rest = names[names.index("RASTERVARIABLES") + 1:]
     assert rest == sorted(rest) and {"LAYOUT", "ACDBPLACEHOLDER"} <= set(rest)
+
+
+def test_products_opencascade_names_itself_do_not_depend_on_earlier_writes(tmp_path):
+    # OpenCascade names the product of the free support points of the centre lines "Open CASCADE STEP
+    # translator <version> <serial>", the serial counting the files written before in the process
+    import re
+
+    sys.path.insert(0, str(Path(__file__).parent / "fabrication"))
+    from conftest import make_cylinder_grid
+
+    from gscad.fabrication import layered
+    from gscad.fabrication.step import export_step
+
+    lg = layered(make_cylinder_grid(ni_half=6, nj=3, h=3.0), 0.068)  # cut low enough to have supports
+    assert len(lg.supports)
+    one = export_step(lg, tmp_path / "one.step", solids=False).read_bytes()
+    export_step(lg, tmp_path / "solids.step")
+    two = export_step(lg, tmp_path / "two.step", solids=False).read_bytes()
+    assert one == two
+    names = re.findall(rb"PRODUCT\('(Open CASCADE STEP translator [^']*)'", one)
+    assert all(name.endswith(b" 1") for name in names)
