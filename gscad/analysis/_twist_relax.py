@@ -1,9 +1,10 @@
 """Driver of the 4-DOF rods with twist for :func:`gscad.analysis.relax.relax` (``torsion`` on).
 
-Same procedure as the 3-DOF driver: support displacements in steps, each relaxed by dynamic relaxation
-(leap-frog, kinetic damping on the total translational + rotational kinetic energy, fictitious masses
-from Gershgorin bounds, :meth:`TwistSystem.masses`), then a Newton polish with the exact complex-step
-Hessian over the 3n + e DOFs. The reference frames are moved in time by parallel transport
+Same procedures as the 3-DOF driver: the Newton-first continuation in the support displacements and
+rotations (:func:`gscad.analysis.relax._continuation`, Newton with the exact complex-step Hessian over the
+3n + e DOFs), dynamic relaxation where Newton cannot follow; or (``method="dr"``) support steps each relaxed
+by dynamic relaxation (leap-frog, kinetic damping on the total translational + rotational kinetic energy,
+fictitious masses from Gershgorin bounds, :meth:`TwistSystem.masses`), then a Newton polish. The reference frames are moved in time by parallel transport
 (:meth:`TwistSystem.refresh`) after every DR step; Newton works in one chart (frames frozen) and
 refreshes it on large turns, with dead couples and to confirm convergence.
 

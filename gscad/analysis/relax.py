@@ -1,16 +1,34 @@
-"""Erection of the grid by dynamic relaxation with bending (3-DOF "spline" rods, or 4-DOF rods with twist).
+"""Erection of the grid by Newton's method with bending (3-DOF "spline" rods, or 4-DOF rods with twist).
 
 The bars start straight (stress-free lengths = the model's rest lengths), the crossings are pins
 (shared nodes, no moment between the families), the supports are moved to their anchor points and
-the structure is relaxed to static equilibrium:
+the structure is brought to static equilibrium:
 
-- dynamic relaxation, leap-frog with kinetic damping (Cundall; Barnes 1999: at each kinetic-energy
-  peak the geometry is moved back to the peak and the velocities are reset) and fictitious masses
-  m_i = s/2 Σ (EA/l0 + |N|/l + 4 EI/l³) (Barnes; Douthe 2007's bending term) for a unit time step;
-- optionally polished by Newton's method on the same energy (exact Hessian by complex step);
+- ``method="newton"`` (default): continuation in the support displacement with Newton's method on the
+  energy (exact Hessian by complex step): the supports move in ``steps`` steps; within a step the out-of-
+  balance forces of the state it starts from (at the first step: the start geometry's own forces, e.g. the
+  bending of bars laid straight-at-rest on a curved surface, or the loads of a straight cantilever) are
+  released with the support displacement, and Newton follows that path with an adaptive increment (line
+  search on the potential, a watchdog step that keeps two full steps when together they descend, chord
+  steps on the last factorisation while they contract; see :func:`_continuation`). Where Newton cannot
+  follow a step even in 1/16 of it (e.g. past a limit point: the von Mises truss that snaps through), dynamic
+  relaxation takes that step and Newton polishes;
+- ``method="dr"``: dynamic relaxation first, leap-frog with kinetic damping (Cundall; Barnes 1999: at each
+  kinetic-energy peak the geometry is moved back to the peak and the velocities are reset) and fictitious
+  masses m_i = s/2 Σ (EA/l0 + |N|/l + 4 EI/l³) (Barnes; Douthe 2007's bending term) for a unit time step,
+  in each support step, down to ``dr_rtol``; then Newton's method polishes (``newton=True``). ``newton=False``
+  is dynamic relaxation alone with either method;
 - stops when the largest out-of-balance nodal force is below ``max(rtol * scale, atol)``;
 - checks that the equilibrium reached is stable (positive definite tangent stiffness,
-  :mod:`gscad.analysis.stability`); an unstable one is pushed along its unstable mode and relaxed again.
+  :mod:`gscad.analysis.stability`); an unstable one is pushed along its unstable mode and relaxed again
+  (dynamic relaxation, then Newton: from next to an unstable equilibrium Newton alone could go back to it).
+  A Newton step from a flat or straight start under end shortening stays on the symmetric, unstable branch,
+  as dynamic relaxation does: this check finds it and the push leaves it.
+
+Both methods reach the same equilibrium (to 1e-8 m at tight tolerances on the closed-form cases, the
+demo erection and its 10,000-node version, ``benchmarks/bench_analysis.py``); the Newton-first one in a few
+tens of Newton steps where dynamic relaxation needs 10³-10⁴ iterations (a large-deflection cantilever of
+80 elements: 17 Newton steps against 29,764 DR iterations + 8 Newton steps).
 
 The rod energy and forces are in :mod:`gscad.analysis._rod`.
 
@@ -68,11 +86,13 @@ class ErectedShape:
         nodes: (n, 3) float, m — equilibrium positions.
         converged: True if the residual criterion was met.
         message: what happened.
-        iterations: dynamic-relaxation iterations (+ Newton iterations in ``newton_iterations``).
+        iterations: dynamic-relaxation iterations (0 when Newton followed every step of the Newton-first
+            continuation; + Newton steps in ``newton_iterations``).
         residual: largest out-of-balance force on a free node, N.
         tolerance: the residual the run aimed for, N.
         resets: kinetic-energy peaks (restarts from rest).
-        newton_iterations: Newton steps of the final polish.
+        newton_iterations: Newton steps (the continuation's, the polish after dynamic relaxation and after
+            the pushes; a chord step on the last factorisation counts as one).
         deviation: (n,) float, m — distance of each node to the reference geometry.
         axial_force: (e,) float, N, tension + (0 for members left out).
         moment: (e, 2) float, N·m — bending moment at the start and end node of each element.
@@ -241,15 +261,20 @@ def relax(
         start: (n, 3) float starting geometry, m (default: the model's nodes). The supports are moved
             from their start position to ``model.support_targets`` in ``steps`` equal increments.
         include_bracing: let the bracing members take part (False for the erection: bracing is fitted after).
-        steps: number of support-displacement increments, each relaxed to equilibrium.
+        steps: number of support-displacement steps, each brought to equilibrium (with ``method="newton"``
+            Newton follows each in adaptive increments).
         rtol, atol: the run stops when max |R| < max(rtol * scale, atol), scale = the largest nodal
             force of the problem (external, or internal when there is none), N.
         max_iterations: dynamic-relaxation iterations allowed in total.
-        newton: polish the DR result with Newton's method on the same energy (exact Hessian).
-        dr_rtol: relative residual at which dynamic relaxation hands over to Newton.
+        newton: use Newton's method on the same energy (exact Hessian): the continuation
+            (``method="newton"``) or the polish after dynamic relaxation (``method="dr"``); False: dynamic
+            relaxation alone.
+        dr_rtol: relative residual at which dynamic relaxation hands over to Newton (``method="dr"``, and a
+            step the Newton-first continuation could not follow).
         mass_safety: factor s of the fictitious masses (>= 1; 2 is safe).
         term: ``"short"`` or ``"long"``: the allowable stress used for the utilisation.
-        progress: callable(iteration, residual) called every 1000 iterations, or True to log them.
+        progress: callable(iteration, residual) called every 1000 DR iterations and after every Newton step
+            (iteration = DR iterations + Newton steps so far), or True to log them.
         raise_on_failure: raise ConvergenceError instead of returning ``converged=False``.
         torsion: ``None`` (auto): the 4-DOF rods with twist (:mod:`gscad.analysis._twist`) when the model
             needs them — an anisotropic section (I_n != I_g), a bar whose twist is restrained at both
@@ -279,6 +304,10 @@ def relax(
             a mechanism) is reported in ``message`` and ``stable=False`` (ConvergenceError with
             ``raise_on_failure``). Not assessed for a model without support, nor under applied
             ``moments`` (dead couples are not conservative: the energy test does not apply).
+
+        method: ``"newton"``: Newton-first continuation, dynamic relaxation only where Newton cannot follow;
+            ``"dr"``: dynamic relaxation first, then the Newton polish (the procedure before issue 13, kept
+            to compare: ``benchmarks/bench_analysis.py``).
 
     Returns:
         ErectedShape (with ``torque`` and ``directors`` when torsion is on).
@@ -547,7 +576,7 @@ def _dynamic_relaxation(sysm, x, fext, fixed, rtol, atol, max_it, safety, cb, it
 
 
 def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30, shift=None, solver=None, cb=None, it0=0,
-            patience: int | None = None):
+            patience: int | None = None, chords: bool = False):
     """Newton's method on the potential (exact Hessian), line search on the potential or the residual;
     ``shift`` (n, 3), N, is subtracted from the out-of-balance forces (the continuation's homotopy);
     ``patience``: give up when the residual has not halved in that many steps (from the first step's: a
@@ -579,6 +608,11 @@ def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30, shift=None, solve
             return None
         step = np.zeros(3 * sysm.n)
         step[free] = dx
+        return step.reshape(-1, 3)
+
+    def chord(RR):
+        step = np.zeros(3 * sysm.n)
+        step[free] = solver.resolve(RR.ravel()[free])
         return step.reshape(-1, 3)
 
     R = residual(x)
@@ -621,6 +655,14 @@ def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30, shift=None, solve
         if not ok:
             break
         x, R, res = xt, Rt, rt
+        while chords and res > tol and it < max_it:  # chord steps: the last factorisation, while it contracts
+            xt = x + chord(R)
+            Rt = residual(xt)
+            rt = float(np.abs(Rt).max())
+            if not rt < CHORD_CONTRACTION * res:
+                break
+            it += 1
+            x, R, res = xt, Rt, rt
         if cb is not None:
             cb(it0 + it, res)
         if res < best_res:
@@ -644,8 +686,19 @@ class _Solver:
 
     def __init__(self):
         self.inv = None
+        self.last = None  # the last factorisation: (LU, ordering or None)
+
+    def resolve(self, b):
+        """Solve with the last factorised K (a chord step)."""
+        lu, inv = self.last
+        if inv is None:
+            return lu.solve(b)
+        x = np.empty_like(b)
+        x[inv] = lu.solve(b[inv])
+        return x
 
     def solve(self, K, b):
+        """x with K x = b (RuntimeError if K is singular)."""
         K = sp.csc_matrix(K)
         m = K.shape[0]
         opts = {"SymmetricMode": True}
@@ -657,6 +710,7 @@ class _Solver:
                 x = np.empty_like(y)
                 x[inv] = y
                 if _solved(K, x, b):
+                    self.last = (lu, inv)
                     return x
             except RuntimeError:
                 pass
@@ -667,6 +721,7 @@ class _Solver:
                 continue
             x = lu.solve(b)
             if _solved(K, x, b):
+                self.last = (lu, None)
                 if thresh == 0.0:
                     inv = np.empty_like(lu.perm_c)
                     inv[lu.perm_c] = np.arange(m)
@@ -683,6 +738,8 @@ def _solved(K, x, b) -> bool:
 #: halving after which the increment is cut
 NEWTON_STEPS = 30
 NEWTON_PATIENCE = 5
+#: a chord step (the last factorisation reused) is kept when it divides the residual by at least this
+CHORD_CONTRACTION = 0.5
 #: smallest fraction of a support step the continuation asks Newton to follow; below it, dynamic
 #: relaxation takes the rest of that step
 MIN_INCREMENT = 1 / 16
@@ -780,7 +837,7 @@ class _RodPath:
 
     def newton(self, x, tol, res0, shift, max_it, it0):
         return _newton(self.sysm, x, self.fext, self.fixed, tol, res0, max_it=max_it, shift=shift,
-                       solver=self.solver, cb=self.cb, it0=it0, patience=NEWTON_PATIENCE)
+                       solver=self.solver, cb=self.cb, it0=it0, patience=NEWTON_PATIENCE, chords=True)
 
     def dr(self, x, rtol, it0):
         return _dynamic_relaxation(self.sysm, x, self.fext, self.fixed, rtol, self.atol,
