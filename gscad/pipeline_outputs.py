@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gscad._files import save_figure, write_json
+from gscad._progress import say
 from gscad.report import Report, Row
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -35,11 +36,13 @@ def _finite(x):
 def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
     """Write every file of the run into ``out``; returns {relative name: path} (also on design.files)."""
     files: dict[str, Path] = {}
+    progress = design.progress
 
     def put(name: str, path: Path) -> None:
         files[name] = path
 
     shape, mesh, fab, ana = out / "shape", out / "mesh", out / "fabrication", out / "analysis"
+    say(progress, "outputs: shape (STEP, curvature maps)")
     put("shape/target.step", design.target.write(shape / "target.step"))
     put("shape/curvature.png", save_figure(design.curvature.plot(), shape / "curvature.png"))
     put("shape/curvature.json", write_json(shape / "curvature.json", design.curvature.to_dict()))
@@ -50,6 +53,7 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
 
     from gscad.compass.plots import plot_mesh_3d, plot_mesh_uv
 
+    say(progress, "outputs: mesh (net, figures, search table)")
     put("mesh/grid.json", design.trimmed.save_json(mesh / "grid.json"))
     put("mesh/mesh_3d.png", save_figure(plot_mesh_3d(design.trimmed), mesh / "mesh_3d.png"))
     put("mesh/mesh_uv.png", save_figure(plot_mesh_uv(design.grid), mesh / "mesh_uv.png"))
@@ -62,13 +66,17 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
         put("mesh/search_trials.png", save_figure(plot_trials(design.search, **marks), mesh / "search_trials.png"))
         put("mesh/search.json", design.search.save_json(mesh / "search.json"))
 
-    for name, path in design.fabrication.export(fab).items():
+    say(progress, "outputs: fabrication (cutting lists, flat grid, DXF, STEP, glTF)")
+    bars = _every_tenth(progress, "outputs: gridshell STEP, tube solids")
+    for name, path in design.fabrication.export(fab, progress=bars).items():
         put(f"fabrication/{name}", path)
 
     if design.analysis_result is not None:
+        say(progress, "outputs: analysis (model, checks, stress diagram, GSA)")
         for name, path in write_analysis(design.analysis_result, ana).items():
             put(f"analysis/{name}", path)
 
+    say(progress, "outputs: summary and report")
     summary = {k: _finite(v) for k, v in design.summary().items()}
     put("summary.json", write_json(out / "summary.json", summary, indent=2))
     put("timings.json", write_timings(design, out / "timings.json"))
@@ -77,6 +85,18 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
     put("report.html", page)
     design.files = files
     return files
+
+
+def _every_tenth(progress, text: str):
+    """A ``progress(done, total)`` callback that says ``text: done/total`` at every tenth (None if quiet)."""
+    if not progress:
+        return None
+
+    def report(done: int, total: int) -> None:
+        if done == total or done % max(total // 10, 1) == 0:
+            say(progress, f"{text} {done}/{total} bars")
+
+    return report
 
 
 def write_analysis(result: "AnalysisResult", folder: Path, gwa: Path | None = None) -> dict[str, Path]:

@@ -40,7 +40,8 @@ def test_every_stage_reports_its_steps(dome_design, capsys):
                   "structural analysis ...", "outputs ..."):
         assert stage in PROGRESS
     for step in ("shape: principal curvatures", "domain: cut by", "mesh: the given guides",
-                 "erection of", "structural checks", "nonlinear response"):
+                 "erection of", "structural checks", "nonlinear response", "outputs: fabrication",
+                 "outputs: gridshell STEP, tube solids", "outputs: summary and report"):
         assert any(line.startswith(step) for line in PROGRESS), step
     erection = next(line for line in PROGRESS if line.startswith("erection of"))
     assert erection == f"erection of {design.model.n_nodes} nodes, {design.model.n_elements} elements"
