@@ -1,11 +1,16 @@
-"""Benchmarks of gscad.analysis: erection by dynamic relaxation, linear frame + buckling vs PyNiteFEA.
+"""Benchmarks of gscad.analysis: erection Newton-first vs dynamic-relaxation-first (issue 13), linear frame +
+buckling vs PyNiteFEA.
 
-Prints ``name: value unit`` lines and ``ratio: x`` against PyNite measured in the same run.
-Run: python benchmarks/bench_analysis.py [--quick]
+Prints ``name: value unit`` lines, ``ratio: x`` against PyNite and, for every erection case, both
+``relax(method="dr")`` (DR first, Newton polish) and ``relax(method="newton")`` (Newton-first continuation):
+iterations, time and the largest node distance between the two results, in the same run, with the load of
+the machine (os.getloadavg) next to the times.
+Run: python benchmarks/bench_analysis.py [--quick] (--quick: small frame, no 10,000 / 16,000-node erection)
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -30,31 +35,56 @@ def dome_grid(n: int, span: float = 15.0, rise: float = 3.0) -> StructuralModel:
     return StructuralModel.from_members(lines, TUBE, MAT, supports=border)
 
 
-def bench_demo_erection():
-    from gscad.compass import GuideCurves, compass_mesh
-    from gscad.data import demo
-
-    dom = demo.domain_surface()
-    u0, u1, v0, v1 = dom.bounds
-    guides = GuideCurves.geodesic(dom, origin=((u0 + u1) / 2, (v0 + v1) / 2), angle=0.0)
-    for pitch in (1.0, 0.5):
-        trimmed = compass_mesh(dom, guides, pitch=pitch).trim(demo.cutting())
-        model = StructuralModel.from_grid(trimmed, demo.tube(), demo.material())
-        for newton in (True, False):
-            t = time.perf_counter()
-            r = relax(model, self_weight=True, newton=newton, max_iterations=400_000)
-            dt = time.perf_counter() - t
-            tag = f"erection_demo_{pitch:g}m_{'dr+newton' if newton else 'dr_only'}"
-            print(f"{tag}_nodes: {model.n_nodes}")
-            print(f"{tag}_iterations: {r.iterations} (+{r.newton_iterations} Newton)")
-            print(f"{tag}_time: {dt:.2f} s")
-            print(f"{tag}_residual: {r.residual:.3g} N (tolerance {r.tolerance:.3g}, converged {r.converged})")
-            print(f"{tag}_stress_max: {r.stress_max / 1e6:.1f} MPa")
-            print(f"{tag}_deviation: max {r.deviation_max * 1e3:.0f} mm, mean {r.deviation_mean * 1e3:.1f} mm")
+def _load() -> str:
+    return "load " + " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
-def bench_large_erection(pitch: float = 0.25, subdivide: int = 2):
-    """The demo grid at a fine pitch, two elements per segment: about 16,000 nodes."""
+def compare_erection(name: str, model: StructuralModel, **kw) -> None:
+    """Erect ``model`` with both methods (same arguments) and print iterations, times and the difference."""
+    out = {}
+    for method in ("dr", "newton"):
+        t = time.perf_counter()
+        r = relax(model, method=method, **kw)
+        dt = time.perf_counter() - t
+        out[method] = r
+        tag = f"erection_{name}_{method}_first"
+        print(f"{tag}: {r.iterations} DR + {r.newton_iterations} Newton iterations, {dt:.2f} s ({_load()}), "
+              f"residual {r.residual:.3g} N (tolerance {r.tolerance:.3g}), converged {r.converged}, "
+              f"stable {r.stable}, stress max {r.stress_max / 1e6:.1f} MPa")
+    old, new = out["dr"], out["newton"]
+    ratio = (new.iterations + new.newton_iterations) / max(old.iterations + old.newton_iterations, 1)
+    print(f"erection_{name}_nodes: {model.n_nodes}")
+    print(f"erection_{name}_max_node_difference: {np.abs(new.nodes - old.nodes).max():.2e} m "
+          f"(iterations newton/dr: {ratio:.4f})")
+
+
+def bench_closed_forms(tight: float = 1e-10):
+    """The large-deflection cantilever (80 elements, P L²/EI = 1) and the pinned elastica (d = 0.7 L, 20 and
+    80 elements) of tests/analysis/test_relax.py: at the default tolerance and at rtol = atol = ``tight``
+    (where both end on Newton's round-off, so their difference is the methods', not the tolerance's)."""
+    tube, mat, L = Tube(0.010, 0.001), Material.gfrp(), 2.0
+    EI = mat.E * tube.I
+
+    def straight(n):
+        x = np.linspace(0.0, L, n + 1)
+        return np.c_[x, 0 * x, 0 * x]
+
+    n = 80
+    cant = StructuralModel.from_members([straight(n)], tube, mat, supports=[[0, 0, 0]], support_kind="clamped")
+    F = np.zeros((n + 1, 3))
+    F[-1, 2] = -EI / L**2
+    compare_erection("cantilever80", cant, loads=F)
+    compare_erection("cantilever80_tight", cant, loads=F, rtol=tight, atol=tight)
+    for n in (20, 80):
+        ela = StructuralModel.from_members([straight(n)], tube, mat, supports="ends",
+                                           support_targets=[[0, 0, 0], [0.7 * L, 0, 0]])
+        s = np.linspace(0.0, 1.0, n + 1)
+        start = np.c_[0.7 * L * s, 0 * s, 0.3 * L * np.sin(np.pi * s)]
+        compare_erection(f"elastica{n}", ela, start=start)
+        compare_erection(f"elastica{n}_tight", ela, start=start, rtol=tight, atol=tight)
+
+
+def _demo_model(pitch: float, subdivide: int = 1) -> StructuralModel:
     from gscad.compass import GuideCurves, compass_mesh
     from gscad.data import demo
 
@@ -62,13 +92,32 @@ def bench_large_erection(pitch: float = 0.25, subdivide: int = 2):
     u0, u1, v0, v1 = dom.bounds
     guides = GuideCurves.geodesic(dom, origin=((u0 + u1) / 2, (v0 + v1) / 2), angle=0.0)
     trimmed = compass_mesh(dom, guides, pitch=pitch).trim(demo.cutting())
-    model = StructuralModel.from_grid(trimmed, demo.tube(), demo.material(), subdivide=subdivide)
-    t = time.perf_counter()
-    r = relax(model, self_weight=True)
-    dt = time.perf_counter() - t
-    print(f"erection_{model.n_nodes}_nodes_time: {dt:.2f} s (target <= 60 s for 10,000 nodes)")
-    print(f"erection_{model.n_nodes}_nodes_iterations: {r.iterations} (+{r.newton_iterations} Newton), "
-          f"residual {r.residual:.3g} N, converged {r.converged}")
+    return StructuralModel.from_grid(trimmed, demo.tube(), demo.material(), subdivide=subdivide)
+
+
+def bench_demo_erection(tight: float = 1e-10):
+    """The demo grid (1.0 and 0.5 m pitch), self-weight, both methods, at the default tolerance and at
+    rtol = atol = ``tight``; newton=False: DR alone."""
+    for pitch in (1.0, 0.5):
+        model = _demo_model(pitch)
+        compare_erection(f"demo_{pitch:g}m", model, self_weight=True, max_iterations=400_000)
+        compare_erection(f"demo_{pitch:g}m_tight", model, self_weight=True, max_iterations=400_000, rtol=tight,
+                         atol=tight)
+        t = time.perf_counter()
+        r = relax(model, self_weight=True, newton=False, max_iterations=400_000)
+        print(f"erection_demo_{pitch:g}m_dr_only: {r.iterations} DR iterations, {time.perf_counter() - t:.2f} s "
+              f"({_load()}), converged {r.converged}")
+
+
+def bench_large_erection(tight: float = 1e-10):
+    """The demo grid at 0.18 m pitch (about 10,000 nodes; target <= 10 s Newton-first, issue 13; also at
+    rtol = atol = ``tight``) and at 0.25 m with two elements per segment (about 16,000 nodes)."""
+    for pitch, subdivide in ((0.18, 1), (0.25, 2)):
+        model = _demo_model(pitch, subdivide)
+        compare_erection(f"{model.n_nodes}_nodes", model, self_weight=True, max_iterations=400_000)
+        if subdivide == 1:
+            compare_erection(f"{model.n_nodes}_nodes_tight", model, self_weight=True, max_iterations=400_000,
+                             rtol=tight, atol=tight)
 
 
 def _pynite(model: StructuralModel, guess: float):
@@ -140,6 +189,7 @@ def bench_frame_vs_pynite(n: int = 51, repeats: int = 5, pynite_repeats: int = 2
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
     bench_frame_vs_pynite(21 if quick else 51)
+    bench_closed_forms()
     bench_demo_erection()
     if not quick:
         bench_large_erection()

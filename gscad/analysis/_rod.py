@@ -243,9 +243,12 @@ class RodSystem:
         return m
 
     def hessian(self, x: np.ndarray) -> sp.csr_matrix:
-        """Tangent stiffness d²E/dx² (3n, 3n), exact by complex-step differentiation of the gradient."""
+        """Tangent stiffness d²E/dx² (3n, 3n), exact by complex-step differentiation of the gradient.
+
+        The stencils' blocks are summed into a CSR pattern computed at the first call (the stencils do not
+        change): one bincount instead of a COO -> CSR conversion and K + Kᵀ at every Newton step."""
         h = 1e-30
-        rows, cols, vals = [], [], []
+        dofs, vals = [], []
 
         def stencil(nodes_idx, grad_fn):
             # nodes_idx: (m, k) node indices; grad_fn(X complex (m,k,3)) -> (m,k,3)
@@ -256,9 +259,7 @@ class RodSystem:
                 Xc = X.copy()
                 Xc[:, c // 3, c % 3] += 1j * h
                 H[:, :, c] = grad_fn(Xc).reshape(m, 3 * k).imag / h
-            dof = (3 * nodes_idx[:, :, None] + np.arange(3)).reshape(m, 3 * k)
-            rows.append(np.repeat(dof, 3 * k, axis=1).ravel())
-            cols.append(np.tile(dof, (1, 3 * k)).ravel())
+            dofs.append((3 * nodes_idx[:, :, None] + np.arange(3)).reshape(m, 3 * k))
             vals.append(H.ravel())
 
         def g_axial(X):
@@ -278,6 +279,15 @@ class RodSystem:
                 _, c1, _ = bend_terms(np.broadcast_to(self.ct, e1.shape).astype(complex), e1, self.cw)
                 return np.stack([-c1, c1], axis=1)
             stencil(np.stack([self.cn0, self.cn1], axis=1), g_clamp)
-        r = np.concatenate(rows); c = np.concatenate(cols); v = np.concatenate(vals)
-        K = sp.coo_matrix((v, (r, c)), shape=(3 * self.n, 3 * self.n)).tocsr()
-        return 0.5 * (K + K.T)
+        size = 3 * self.n
+        if getattr(self, "_pattern", None) is None:
+            r = np.concatenate([np.repeat(d, d.shape[1], axis=1).ravel() for d in dofs])
+            c = np.concatenate([np.tile(d, (1, d.shape[1])).ravel() for d in dofs])
+            # 0.5 (K + Kᵀ): every block entry goes to (r, c) and (c, r) with half its value
+            uniq, where = np.unique(np.r_[r * size + c, c * size + r], return_inverse=True)
+            indptr = np.r_[0, np.cumsum(np.bincount(uniq // size, minlength=size))]
+            self._pattern = (where, uniq % size, indptr)
+        where, indices, indptr = self._pattern
+        v = np.concatenate(vals)
+        data = 0.5 * np.bincount(where, weights=np.r_[v, v], minlength=len(indices))
+        return sp.csr_matrix((data, indices, indptr), shape=(size, size))

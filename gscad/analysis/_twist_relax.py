@@ -61,12 +61,12 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
     cb = _progress(progress)
     steps = int(steps)
     solver = _Solver()
-    if newton and method == "newton":
-        path = _TwistPath(sysm, fext, medge, fixed, model.supports, sup0, model.support_targets, rtol, atol,
-                          max_iterations, mass_safety, dr_rtol, cb, solver)
-        st, total_it, resets, nit, res, tol, message = _continuation(path, st, steps)
-    else:
-        total_it = resets = 0
+
+    def dr_first(total_it):
+        """The DR-first path: (state, DR iterations so far, resets, Newton steps, residual, tolerance,
+        message)."""
+        st = sysm.initial_state(x0)
+        resets = 0
         res, tol, message, step_rtol = math.inf, atol, "", rtol
         for step in range(1, steps + 1):
             st.x = st.x.copy()
@@ -92,17 +92,38 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
                 resets += rs
                 st, nit2, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
                 nit += nit2
-    converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
+        return st, total_it, resets, nit, res, tol, message
+
+    assess = stability and medge is None and np.any(fixed[used] & sysm.fixed[used])
+    free = np.r_[~fixed.ravel(), ~_spin_free(sysm)]
+    mx = np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3)
+    mass = np.r_[mx, _twist_inertia(model, sysm)][free]
+
+    def assessed(st, res):
+        sysm.refresh(st)
+        K = sysm.hessian(st)
+        return tangent_stability(K[free][:, free], mass, floor=_floor(res, sysm.l0, mx[~fixed.ravel()]))
+
     stab = None
-    if stability and medge is None and np.any(fixed[used] & sysm.fixed[used]):
-        free = np.r_[~fixed.ravel(), ~_spin_free(sysm)]
-        mx = np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3)
-        mass = np.r_[mx, _twist_inertia(model, sysm)][free]
+    if newton and method == "newton":
+        path = _TwistPath(sysm, fext, medge, fixed, model.supports, sup0, model.support_targets, rtol, atol,
+                          max_iterations, mass_safety, dr_rtol, cb, solver)
+        st, total_it, resets, nit, res, tol, message = _continuation(path, st, steps)
+        if assess and res <= tol:
+            stab = assessed(st, res)
+            if stab.min_eigenvalue < -stab.tolerance:  # unstable: erect the DR-first way (see relax)
+                st, total_it, rs, nit2, res, tol, message = dr_first(total_it)
+                resets += rs
+                nit += nit2
+                stab = None
+    else:
+        st, total_it, resets, nit, res, tol, message = dr_first(0)
+    converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
+    if assess:
         tries = 0
         while True:
-            sysm.refresh(st)
-            K = sysm.hessian(st)
-            stab = tangent_stability(K[free][:, free], mass, floor=_floor(res, sysm.l0, mx[~fixed.ravel()]))
+            if stab is None:
+                stab = assessed(st, res)
             if not converged or stab.stable or stab.min_eigenvalue > -stab.tolerance or tries >= pushes:
                 break
             tries += 1  # an unstable equilibrium: push along the unstable mode and relax again
@@ -122,6 +143,7 @@ def relax_twist(model: StructuralModel, fext: np.ndarray, x0: np.ndarray, *, inc
                 st, nit2, res = _newton_twist(sysm, st, fext, medge, fixed, tol, res)
                 nit += nit2
             converged, message = _outcome(res, tol, total_it, "", raise_on_failure)
+            stab = None
         step = np.zeros(3 * n + sysm.e)
         step[free] = stab.mode
         stab, message = _stability_message(stab, step[:3 * n].reshape(-1, 3), st.x, converged, message, tries,
@@ -318,6 +340,7 @@ def _newton_twist(sysm, st, fext, medge, fixed, tol, res0, max_it: int = 30, shi
     out-of-balance. Returns (state, Newton steps, residual)."""
     n, e = sysm.n, sysm.e
     free = np.r_[~fixed.ravel(), np.ones(e, dtype=bool)]
+    groups = np.r_[np.arange(3 * n) // 3, n + np.arange(e)][free]  # nodes, then one group per twist angle
     solver = _Solver() if solver is None else solver
     best, best_res = st, res0
 
@@ -339,7 +362,7 @@ def _newton_twist(sysm, st, fext, medge, fixed, tol, res0, max_it: int = 30, shi
         diag = np.abs(K.diagonal())
         reg = 1e-12 * (diag.max() if diag.size else 1.0)
         try:
-            dq = solver.solve(K + reg * sp.identity(K.shape[0]), np.r_[R.ravel(), Rt][free])
+            dq = solver.solve(K + reg * sp.identity(K.shape[0]), np.r_[R.ravel(), Rt][free], groups=groups)
         except RuntimeError:
             return None
         if not np.all(np.isfinite(dq)):

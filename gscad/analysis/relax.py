@@ -396,12 +396,9 @@ def relax(
     cb = _progress(progress)
     steps = int(steps)
     solver = _Solver()
-    if newton and method == "newton":
-        path = _RodPath(sysm, fext, fixed, model.supports, sup0, model.support_targets, rtol, atol,
-                        max_iterations, mass_safety, dr_rtol, cb, solver)
-        x, total_it, resets, nit, res, tol, message = _continuation(path, x0, steps)
-    else:
-        total_it = resets = 0
+    def dr_first(total_it):
+        """The DR-first path: (x, DR iterations so far, resets, Newton steps, residual, tolerance, message)."""
+        resets = 0
         x = x0
         res = math.inf
         tol = atol
@@ -428,14 +425,33 @@ def relax(
                 resets += rs
                 x, nit2, res = _newton(sysm, x, fext, fixed, tol, res, solver=solver)
                 nit += nit2
-    converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
+        return x, total_it, resets, nit, res, tol, message
+
+    assess = stability and np.any(fixed[used] & sysm.fixed[used])
+    free = ~fixed.ravel()
+    mass = np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3)[free]
     stab = None
-    if stability and np.any(fixed[used] & sysm.fixed[used]):
-        free = ~fixed.ravel()
-        mass = np.repeat(_node_masses(model, sysm.ep, sysm.eq, sysm.elem, sysm.l0), 3)[free]
+    if newton and method == "newton":
+        path = _RodPath(sysm, fext, fixed, model.supports, sup0, model.support_targets, rtol, atol,
+                        max_iterations, mass_safety, dr_rtol, cb, solver)
+        x, total_it, resets, nit, res, tol, message = _continuation(path, x0, steps)
+        if assess and res <= tol:
+            stab = tangent_stability(sysm.hessian(x)[free][:, free], mass, floor=_floor(res, sysm.l0, mass))
+            if stab.min_eigenvalue < -stab.tolerance:
+                # Newton reached an unstable equilibrium, where dynamic relaxation may not go (a push along
+                # its mode, of either sign, could then reach another one): erect the DR-first way instead
+                x, total_it, rs, nit2, res, tol, message = dr_first(total_it)
+                resets += rs
+                nit += nit2
+                stab = None
+    else:
+        x, total_it, resets, nit, res, tol, message = dr_first(0)
+    converged, message = _outcome(res, tol, total_it, message, raise_on_failure)
+    if assess:
         tries = 0
         while True:
-            stab = tangent_stability(sysm.hessian(x)[free][:, free], mass, floor=_floor(res, sysm.l0, mass))
+            if stab is None:
+                stab = tangent_stability(sysm.hessian(x)[free][:, free], mass, floor=_floor(res, sysm.l0, mass))
             if not converged or stab.stable or stab.min_eigenvalue > -stab.tolerance or tries >= pushes:
                 break
             tries += 1  # an unstable equilibrium: push along the unstable mode and relax again
@@ -453,6 +469,7 @@ def relax(
                 x, nit2, res = _newton(sysm, x, fext, fixed, tol, res, solver=solver)
                 nit += nit2
             converged, message = _outcome(res, tol, total_it, "", raise_on_failure)
+            stab = None
         step = np.zeros(3 * n)
         step[free] = stab.mode
         stab, message = _stability_message(stab, step.reshape(-1, 3), x, converged, message, tries,
@@ -583,6 +600,7 @@ def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30, shift=None, solve
     first step far from the start may raise it).
     Returns (x, Newton steps, residual) — the best iterate if it did not reach ``tol``."""
     free = ~fixed.ravel()
+    nodes = (np.arange(3 * sysm.n) // 3)[free]
     solver = _Solver() if solver is None else solver
     best_x, best_res = x, res0
 
@@ -601,7 +619,7 @@ def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30, shift=None, solve
         diag = np.abs(K.diagonal())
         reg = 1e-12 * (diag.max() if diag.size else 1.0)
         try:
-            dx = solver.solve(K + reg * sp.identity(K.shape[0]), RR.ravel()[free])
+            dx = solver.solve(K + reg * sp.identity(K.shape[0]), RR.ravel()[free], groups=nodes)
         except RuntimeError:
             return None
         if not np.all(np.isfinite(dx)):
@@ -677,11 +695,14 @@ def _newton(sysm, x, fext, fixed, tol, res0, max_it: int = 30, shift=None, solve
 class _Solver:
     """Sparse solves K x = b of one relaxation for a symmetric K (the free-DOF tangent stiffness).
 
-    SuperLU without pivoting (fine for a positive definite tangent) on the minimum-degree ordering of
-    K + Kᵀ, computed at the first factorisation and reused while the size does not change (the Hessian's
-    pattern is the same at every Newton step: 20 % of a factorisation saved); partial pivoting with a fresh
-    ordering is the fallback for an indefinite K. Measured on the 10,087-node demo grid (28,893 DOFs):
-    COLAMD 17.7 M factor entries and 5.4 s, MMD on K + Kᵀ 10.2 M and 2.7 s (loaded machine).
+    SuperLU without pivoting (fine for a positive definite tangent) on a fill-reducing ordering computed at
+    the first factorisation and reused while the size does not change (the Hessian's pattern is the same at
+    every Newton step: 20 % of a factorisation saved); partial pivoting with a fresh ordering is the
+    fallback for an indefinite K. The ordering is SuperLU's COLAMD or minimum degree on K + Kᵀ, whichever
+    fills less the factors of the node-level pattern (one scalar per node: 1/9 of the size). Measured on
+    the demo grid: 10,087 nodes (28,893 DOFs) COLAMD 17.7 M factor entries, MMD 10.2 M (2x faster); the
+    15,907-node grid with two elements per segment (46,641 DOFs) COLAMD 18.1 M and 3.0 s, MMD 63.3 M and
+    40.9 s; the node-level factors rank them the same (1.83 M / 1.15 M and 1.87 M / 7.27 M).
     """
 
     def __init__(self):
@@ -697,8 +718,9 @@ class _Solver:
         x[inv] = lu.solve(b[inv])
         return x
 
-    def solve(self, K, b):
-        """x with K x = b (RuntimeError if K is singular)."""
+    def solve(self, K, b, groups: np.ndarray | None = None):
+        """x with K x = b (RuntimeError if K is singular); ``groups`` (m,) int: the node of each DOF, for the
+        choice of the ordering."""
         K = sp.csc_matrix(K)
         m = K.shape[0]
         opts = {"SymmetricMode": True}
@@ -714,9 +736,10 @@ class _Solver:
                     return x
             except RuntimeError:
                 pass
+        spec = _ordering(K, groups)
         for thresh in (0.0, 1.0):
             try:
-                lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=thresh, options=opts)
+                lu = spla.splu(K, permc_spec=spec, diag_pivot_thresh=thresh, options=opts)
             except RuntimeError:
                 continue
             x = lu.solve(b)
@@ -728,6 +751,22 @@ class _Solver:
                     self.inv = inv
                 return x
         raise RuntimeError("singular tangent stiffness")
+
+
+def _ordering(K, groups) -> str:
+    """SuperLU's ordering (COLAMD or MMD_AT_PLUS_A) that fills less the factors of K's node-level pattern."""
+    if groups is None or K.shape[0] < 300:
+        return "MMD_AT_PLUS_A"
+    _, g = np.unique(groups, return_inverse=True)
+    C = sp.csr_matrix((np.ones(len(g)), (g, np.arange(len(g)))))
+    P = (C @ (abs(K) > 0).astype(float) @ C.T).tocsr()
+    P.data[:] = -1.0
+    P = (P + sp.diags(np.asarray(-P.sum(axis=1)).ravel() + 1.0)).tocsc()  # diagonally dominant
+    fill = {}
+    for spec in ("COLAMD", "MMD_AT_PLUS_A"):
+        lu = spla.splu(P, permc_spec=spec, diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        fill[spec] = lu.L.nnz + lu.U.nnz
+    return min(fill, key=fill.get)
 
 
 def _solved(K, x, b) -> bool:
@@ -753,7 +792,7 @@ def _continuation(path, x, steps: int):
     step) are released as (1 - μ) R0: H(x, μ) = R(x; supports(μ)) - (1 - μ) R0 = 0 holds at μ = 0, and
     at μ = 1 it is the equilibrium of the step. Newton (``NEWTON_STEPS`` at most, line search) follows μ
     with an increment doubled after a success and divided by 4 after a failure; below
-    ``MIN_INCREMENT``, dynamic relaxation takes the rest of the step and Newton polishes (the DR-first
+    ``MIN_INCREMENT``, dynamic relaxation takes the step from its start and Newton polishes (the DR-first
     procedure for that step). Intermediate increments are converged to 1e-3 of their initial residual.
 
     Returns (state, DR iterations, resets, Newton steps, residual, tolerance, message).
@@ -762,6 +801,7 @@ def _continuation(path, x, steps: int):
     message = ""
     res, tol = math.inf, 0.0
     for step in range(1, steps + 1):
+        x_start = x
         R0, _ = path.residual(path.place(x, (step - 1) / steps))
         mu, dmu = 0.0, 1.0
         while mu < 1.0:
@@ -785,8 +825,10 @@ def _continuation(path, x, steps: int):
             dmu *= 0.25
             if dmu >= MIN_INCREMENT:
                 continue
-            # Newton cannot follow this step: dynamic relaxation takes the rest of it, Newton polishes
-            trial = path.place(x, step / steps)
+            # Newton cannot follow this step: dynamic relaxation takes it from its start, as in the
+            # DR-first path (the increments Newton followed may lead elsewhere, e.g. a dome turned down), and
+            # Newton polishes
+            trial = path.place(x_start, step / steps)
             trial, it, rs, res, tol_dr, ok = path.dr(trial, path.dr_rtol, dr_it)
             dr_it += it
             resets += rs

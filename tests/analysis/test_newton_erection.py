@@ -86,7 +86,7 @@ def test_newton_failure_falls_back_to_dynamic_relaxation(monkeypatch):
     ref = relax(model, **kw)
     relax_mod = sys.modules["gscad.analysis.relax"]
 
-    def broken(self, K, b):
+    def broken(self, K, b, groups=None):
         raise RuntimeError("singular tangent stiffness")
 
     monkeypatch.setattr(relax_mod._Solver, "solve", broken)
