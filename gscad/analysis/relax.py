@@ -25,10 +25,14 @@ the structure is brought to static equilibrium:
   A Newton step from a flat or straight start under end shortening stays on the symmetric, unstable branch,
   as dynamic relaxation does: this check finds it and the push leaves it.
 
-Both methods reach the same equilibrium (to 1e-8 m at tight tolerances on the closed-form cases, the
-demo erection and its 10,000-node version, ``benchmarks/bench_analysis.py``); the Newton-first one in a few
-tens of Newton steps where dynamic relaxation needs 10³-10⁴ iterations (a large-deflection cantilever of
-80 elements: 17 Newton steps against 29,764 DR iterations + 8 Newton steps).
+Both methods reach the same equilibrium (at rtol = atol = 1e-10: within 6e-13 m on the cantilever and the
+elastica, 3e-10 m on the demo erection, ``benchmarks/bench_analysis.py``; at the default tolerance they
+differ by what it allows, up to 1e-6 m on the cantilever); the Newton-first one in a few tens of Newton
+steps where dynamic relaxation needs 10³-10⁴ iterations (a large-deflection cantilever of 80 elements: 6
+Newton steps against 29,764 DR iterations + 4 Newton steps; the demo grid of 10,087 nodes: 7 Newton steps,
+6.6 s, against 1,392 DR iterations + 5 Newton steps, 20.3 s). A Newton-first run that ends at an unstable
+equilibrium is erected again the DR-first way before the pushes below (a push, of either sign, could reach
+another equilibrium than the one dynamic relaxation finds).
 
 The rod energy and forces are in :mod:`gscad.analysis._rod`.
 
@@ -780,7 +784,7 @@ NEWTON_PATIENCE = 5
 #: a chord step (the last factorisation reused) is kept when it divides the residual by at least this
 CHORD_CONTRACTION = 0.5
 #: smallest fraction of a support step the continuation asks Newton to follow; below it, dynamic
-#: relaxation takes the rest of that step
+#: relaxation takes that step from its start
 MIN_INCREMENT = 1 / 16
 
 
