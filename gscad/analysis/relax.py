@@ -28,8 +28,8 @@ the structure is brought to static equilibrium:
 Both methods reach the same equilibrium (at rtol = atol = 1e-10: within 6e-13 m on the cantilever and the
 elastica, 3e-10 m on the demo erection, ``benchmarks/bench_analysis.py``; at the default tolerance they
 differ by what it allows, up to 1e-6 m on the cantilever); the Newton-first one in a few tens of Newton
-steps where dynamic relaxation needs 10³-10⁴ iterations (a large-deflection cantilever of 80 elements: 6
-Newton steps against 29,764 DR iterations + 4 Newton steps; the demo grid of 10,087 nodes: 7 Newton steps,
+steps where dynamic relaxation needs 10³-10⁴ iterations (a large-deflection cantilever of 80 elements: 6-17
+Newton steps, as round-off moves the watchdog's choices, against 29,764 DR iterations + 4 Newton steps; the demo grid of 10,087 nodes: 7 Newton steps,
 6.6 s, against 1,392 DR iterations + 5 Newton steps, 20.3 s). A Newton-first run that ends at an unstable
 equilibrium is erected again the DR-first way before the pushes below (a push, of either sign, could reach
 another equilibrium than the one dynamic relaxation finds).
