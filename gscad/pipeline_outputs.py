@@ -94,7 +94,7 @@ def _every_tenth(progress, text: str):
 
     def report(done: int, total: int) -> None:
         if done == total or done % max(total // 10, 1) == 0:
-            say(progress, f"{text} {done}/{total} bars")
+            say(progress, f"{text} {done}/{total} bars" + ("; writing the file" if done == total else ""))
 
     return report
 

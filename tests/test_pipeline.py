@@ -33,14 +33,15 @@ def dome_design(tmp_path_factory):
     return design, folder / "out"
 
 
-def test_every_stage_reports_its_steps(dome_design, capsys):
-    # progress=callable gets every line (nothing on stderr): each stage, and the steps inside the long ones
+def test_every_stage_reports_its_steps(dome_design):
+    # progress=callable gets every line: each stage, and the steps inside the long ones
     design, _ = dome_design
     for stage in ("shape ...", "domain and cut ...", "guides and compass net ...", "fabrication ...",
                   "structural analysis ...", "outputs ..."):
         assert stage in PROGRESS
     for step in ("shape: principal curvatures", "domain: cut by", "mesh: the given guides",
-                 "erection of", "structural checks", "nonlinear response", "outputs: fabrication",
+                 "erection of", "structural checks", "checks: combination 1/", "nonlinear response",
+                 "outputs: fabrication",
                  "outputs: gridshell STEP, tube solids", "outputs: summary and report"):
         assert any(line.startswith(step) for line in PROGRESS), step
     erection = next(line for line in PROGRESS if line.startswith("erection of"))

@@ -39,6 +39,8 @@ from gscad.analysis.stability import frequency
 from gscad.errors import InputError
 
 if TYPE_CHECKING:
+    from typing import Callable
+
     from gscad.surfaces import Surface
 
 __all__ = ["CheckItem", "CombinationResult", "Checks", "check", "combined_stress", "design_deviation",
@@ -268,6 +270,7 @@ def check(
     design_surface: "Surface | None" = None,
     deviation_limit: float | None = None,
     span: float | None = None,
+    progress: "Callable[[str], None] | None" = None,
 ) -> Checks:
     """Run every combination of ``loads`` on the erected model and check it.
 
@@ -287,6 +290,7 @@ def check(
         deviation_limit: largest deviation of an erected node from the design, m (default span/100).
         span: m, for the default limits (default :func:`support_span`, the largest plan distance
             between two supports).
+        progress: called with a line per combination (e.g. "combination 3/25 ULS-snow: buckling").
 
     The model must hold every part (see StructuralModel.free_parts): InputError otherwise. The stability
     item comes from ``erected.stable`` (absent when the erection did not assess it).
@@ -316,7 +320,10 @@ def check(
     lu = fr._factor(K[free][:, free], "model", frame)
     results = []
     mat = model.material
-    for combo in loads.combinations:
+    for k, combo in enumerate(loads.combinations, 1):
+        if progress is not None:
+            progress(f"combination {k}/{len(loads.combinations)} {combo.name}"
+                     + (": buckling" if buckling and combo.limit_state == "ULS" else ""))
         # linear increment from the erected equilibrium, which already carries erected.external_loads
         increment = loads.forces(combo) - erected.external_loads
         f = fr._load_vector(frame, increment)

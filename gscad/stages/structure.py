@@ -56,7 +56,7 @@ def trimmed_span(trimmed: "TrimmedGrid") -> float:
 
 
 def _checks(cfg: DesignConfig, model: "StructuralModel", erected: Any, loads: Any, span: float,
-            design_surface: Optional["Surface"] = None) -> Any:
+            design_surface: Optional["Surface"] = None, progress: Progress = False) -> Any:
     """The one call of gscad.analysis.check of the chain (Design, ``gscad run`` and ``gscad analyse``):
     every limit comes from ``[analysis]``, the deflection and deviation limits from ``span`` (the
     supports' span, :func:`trimmed_span`).
@@ -70,7 +70,7 @@ def _checks(cfg: DesignConfig, model: "StructuralModel", erected: Any, loads: An
     a = cfg.analysis
     return check(model, erected, loads, deflection_limit=span / a.deflection_limit, min_buckling_factor=a.buckling_min,
                  buckling=a.buckling, design_surface=design_surface, deviation_limit=span / a.deviation_limit,
-                 span=span)
+                 span=span, progress=(lambda text: say(progress, f"checks: {text}")) if progress else None)
 
 
 def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult, *,
@@ -92,7 +92,8 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
     result = _erect(cfg, trimmed, built, progress)
     if result.erected.converged:
         say(progress, "structural checks (every load combination, buckling)")
-        result.checks = _checks(cfg, result.model, result.erected, result.loads, result.span, design_surface)
+        result.checks = _checks(cfg, result.model, result.erected, result.loads, result.span, design_surface,
+                                progress)
         if nonlinear:
             say(progress, "nonlinear response of the governing buckling combination")
             result.nonlinear = nonlinear_path(result, cfg.analysis.nonlinear_factors)
@@ -200,7 +201,8 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
         if e.converged:
             say(progress, f"{head}: structural checks")
             try:
-                analysed.checks = _checks(cfg, analysed.model, e, analysed.loads, analysed.span, design_surface)
+                analysed.checks = _checks(cfg, analysed.model, e, analysed.loads, analysed.span, design_surface,
+                                          _prefixed(progress, head))
             except GscadError as exc:
                 table.append({"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
                               "error": str(exc)})
