@@ -109,15 +109,13 @@ def bench_demo_erection(tight: float = 1e-10):
               f"({_load()}), converged {r.converged}")
 
 
-def bench_large_erection(tight: float = 1e-10):
-    """The demo grid at 0.18 m pitch (about 10,000 nodes; target <= 10 s Newton-first, issue 13; also at
-    rtol = atol = ``tight``) and at 0.25 m with two elements per segment (about 16,000 nodes)."""
+def bench_large_erection():
+    """The demo grid at 0.18 m pitch (about 10,000 nodes; target <= 10 s Newton-first, issue 13) and at
+    0.25 m with two elements per segment (about 16,000 nodes). Not at a tight tolerance: there Newton meets
+    the round-off of the forces and the Newton-first run falls back to dynamic relaxation."""
     for pitch, subdivide in ((0.18, 1), (0.25, 2)):
         model = _demo_model(pitch, subdivide)
         compare_erection(f"{model.n_nodes}_nodes", model, self_weight=True, max_iterations=400_000)
-        if subdivide == 1:
-            compare_erection(f"{model.n_nodes}_nodes_tight", model, self_weight=True, max_iterations=400_000,
-                             rtol=tight, atol=tight)
 
 
 def _pynite(model: StructuralModel, guess: float):
