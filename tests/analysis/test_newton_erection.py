@@ -65,7 +65,7 @@ def test_newton_first_equals_dr_first(case):
     np.testing.assert_allclose(new.nodes, old.nodes, rtol=0, atol=1e-8)
     assert new.stable == old.stable
     if case == "net":  # at the last step Newton reaches an unstable equilibrium (z = 0.63 m at the centre):
-        # the stability check pushes it off, dynamic relaxation + Newton reach the stable dome of DR-first
+        # the stability check finds it and the net is erected the DR-first way, to its stable dome
         assert new.stable is True and new.iterations > 0
     else:
         assert new.iterations == 0  # Newton followed every step: no dynamic relaxation
