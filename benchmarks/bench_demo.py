@@ -9,8 +9,9 @@ Three runs, same process tree, same machine:
    stage's time and the longest gap between two progress writes (target: <= 2 s in every stage);
 3. the same run under cProfile, one profile per stage: the share of each stage spent in compiled code
    (calls into C/C++/Fortran: OpenCascade, SuperLU, ARPACK, numpy; plus the numba kernels of
-   gscad.surfaces._bspline and _fairing_kernel). The profiler slows the Python parts, so the shares
-   are lower bounds of what the unprofiled run spends in kernels.
+   gscad.surfaces._bspline and _fairing_kernel), and the share the parent waits for the search's
+   worker processes (whose own split is not profiled). The profiler slows the Python parts, so the
+   shares are lower bounds of what the unprofiled run spends in kernels.
 
     python benchmarks/bench_demo.py [--skip-profile]
 """
@@ -48,13 +49,16 @@ class _Stamped:
         return False
 
 
-def _kernel_share(profile: cProfile.Profile, total: float) -> float:
+def _shares(profile: cProfile.Profile, total: float) -> tuple[float, float]:
+    """(share in compiled kernels, share waiting for other processes: the search's workers) of a stage."""
     stats = pstats.Stats(profile)
-    kernel = 0.0
-    for (filename, _line, _name), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
-        if filename == "~" or filename.endswith(KERNEL_MODULES):
+    kernel = waiting = 0.0
+    for (filename, _line, name), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():
+        if filename == "~" and "acquire" in name and "lock" in name:
+            waiting += tottime  # the parent waiting for the pool's results: the work is in the workers
+        elif filename == "~" or filename.endswith(KERNEL_MODULES):
             kernel += tottime
-    return kernel / total if total > 0 else 0.0
+    return (kernel / total, waiting / total) if total > 0 else (0.0, 0.0)
 
 
 def _wall_of_the_command() -> float:
@@ -127,8 +131,9 @@ def main() -> None:
     finally:
         Design._stage = stage
     for name, seconds, prof in shares:
-        print(f"kernel_share_{name.replace(' ', '_')}: {100 * _kernel_share(prof, seconds):.0f} % of "
-              f"{seconds:.2f} s (profiled)")
+        kernel, waiting = _shares(prof, seconds)
+        print(f"kernel_share_{name.replace(' ', '_')}: {100 * kernel:.0f} % of {seconds:.2f} s (profiled)"
+              + (f"; {100 * waiting:.0f} % waiting for the worker processes" if waiting > 0.01 else ""))
 
 
 if __name__ == "__main__":
