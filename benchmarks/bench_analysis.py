@@ -184,8 +184,35 @@ def bench_frame_vs_pynite(n: int = 51, repeats: int = 5, pynite_repeats: int = 2
     print(f"ratio: {(p_lin + p_bk) / (t_lin + t_bk):.1f} (PyNite time / gscad time, linear + buckling)")
 
 
+def bench_geometric_stiffness(n: int = 51, repeats: int = 20):
+    """K_G of a dome grid's frame per buckling combination: assembled from the element matrices each
+    call (the route before issue 13: local K_G, condensation, rotation, COO) against the cached
+    unit-force entries scaled by N (Frame.geometric_stiffness), same frame, same N."""
+    frame = fr.build_frame(dome_grid(n))
+    N = np.random.default_rng(0).standard_normal(len(frame.elements)) * 1e3
+    L, R = frame._geometry()
+    frame._condensed_stiffness()
+
+    def per_element():
+        _, g = frame._condense(None, frame.local_geometric(L, N))
+        return frame._assemble(g, R, True)
+
+    frame.geometric_stiffness(N, free_only=True)  # the cache, built once per frame
+    times = {}
+    for name, fn in (("per_element", per_element), ("cached", lambda: frame.geometric_stiffness(N, True))):
+        t = time.perf_counter()
+        for _ in range(repeats):
+            K = fn()
+        times[name] = (time.perf_counter() - t) / repeats
+        print(f"geometric_stiffness_{name}: {1e3 * times[name]:.2f} ms per call ({len(frame.elements)} elements)")
+    diff = abs(per_element() - K).max() / abs(K).max()
+    print(f"geometric_stiffness_rel_difference: {diff:.1e}")
+    print(f"ratio: {times['per_element'] / times['cached']:.1f} (per-element assembly / cached, {_load()})")
+
+
 if __name__ == "__main__":
     quick = "--quick" in sys.argv
+    bench_geometric_stiffness(21 if quick else 51)
     bench_frame_vs_pynite(21 if quick else 51)
     bench_closed_forms()
     bench_demo_erection()
