@@ -106,3 +106,16 @@ def test_cached_and_the_other_demo_parts(target):
     assert d0 < u0 and d1 > u1 and e0 < v0 and e1 > v1
     uu, vv = target.sample_grid(9, 9)
     assert np.abs(dom.evaluate(uu, vv) - target.evaluate(uu, vv)).max() < 1e-7  # extension keeps gsSrf
+
+
+def test_the_shape_stage_reports_every_fairing_round():
+    # the demo's shape stage fairs the surface; with progress it says each penalty round, with the worst
+    # utilisation of the surface after it
+    from gscad import stages
+    from gscad.pipeline import Design
+
+    lines: list[str] = []
+    shaped = stages.shape(Design.demo().config, progress=lines.append)
+    rounds = [line for line in lines if line.startswith("shape: fairing round ")]
+    assert len(rounds) == shaped.fairing.rounds
+    assert rounds[0].startswith("shape: fairing round 1, worst utilisation ")

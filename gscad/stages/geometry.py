@@ -46,7 +46,9 @@ def shape(cfg: DesignConfig, surface: Optional["Surface"] = None, *, progress: P
     target, fairing, faired = original, None, None
     if cfg.surface.fair and not curvature.ok:
         say(progress, f"shape: fairing the {100 * curvature.violated_fraction:.1f} % that is too curved")
-        target, fairing = fair(original, section, material)
+        rounds = (lambda k, lam, worst: say(progress, f"shape: fairing round {k}, worst utilisation {worst:.3f}")
+                  ) if progress else False
+        target, fairing = fair(original, section, material, progress=rounds)
         if boundary is not None:  # the same (u, v) loops on the faired surface (fairing moves poles only)
             boundary = boundary.on(target)
         say(progress, "shape: curvature of the faired surface")
@@ -115,6 +117,8 @@ def mesh(cfg: DesignConfig, dom: DomainResult, *, progress: Progress = False) ->
         return mesh_guides(cfg, dom, given_guides(cfg, dom.domain))
     from gscad.compass.search import SearchSpace, search_guides
 
+    where = cfg.search.scheduler or f"{cfg.search.workers} process(es)"
+    say(progress, f"mesh: guide search, {cfg.search.trials} trials on {where}")
     res = search_guides(
         dom.domain, dom.cut, cfg.mesh.pitch, cfg.tube, cfg.material.material,
         space=SearchSpace(kinds=(cfg.guides.kind,)), coverage_min=cfg.search.coverage,
