@@ -164,14 +164,19 @@ class Frame:
                 out[sel] = full
         return out_k, out_g
 
+    def _element_dofs(self, free_only: bool) -> tuple[np.ndarray, int]:
+        """(E, 12) DOF numbers of the element ends (-1 = released) and the matrix size: the global
+        numbering, or with ``free_only`` the numbering of the free DOFs (-1 also for fixed ones)."""
+        if not free_only:
+            return self.dofs, self.ndof
+        index = -np.ones(self.ndof, dtype=np.int64)
+        index[self.free] = np.arange(int(self.free.sum()))
+        return np.where(self.dofs >= 0, index[np.maximum(self.dofs, 0)], -1), int(self.free.sum())
+
     def _assemble(self, ke_local: np.ndarray, R: np.ndarray, free_only: bool = False) -> sp.spmatrix:
         """Global matrix (ndof, ndof) CSR, or with ``free_only`` the (nf, nf) CSC block of the free DOFs."""
         kg = _rotate_to_global(ke_local, R)
-        d, n = self.dofs, self.ndof
-        if free_only:
-            index = -np.ones(self.ndof, dtype=np.int64)
-            index[self.free] = np.arange(int(self.free.sum()))
-            d, n = np.where(d >= 0, index[np.maximum(d, 0)], -1), int(self.free.sum())
+        d, n = self._element_dofs(free_only)
         keep = d >= 0
         rows = np.broadcast_to(d[:, :, None], kg.shape)
         cols = np.broadcast_to(d[:, None, :], kg.shape)
@@ -196,9 +201,8 @@ class Frame:
             raise InputError(f"N must give one axial force per frame element ({len(self.elements)})")
         values, slot, element, indices, indptr, n = self._unit_geometric(free_only)
         data = np.bincount(slot, weights=values * N[element], minlength=len(indices))
-        if free_only:
-            return sp.csc_matrix((data, indices, indptr), shape=(n, n))
-        return sp.csc_matrix((data, indices, indptr), shape=(n, n)).tocsr()
+        K = sp.csc_matrix((data, indices, indptr), shape=(n, n))
+        return K if free_only else K.tocsr()
 
     def _unit_geometric(self, free_only: bool):
         """The global K_G entries per unit axial force (cached per frame and ``free_only``): (values (m,),
@@ -212,11 +216,7 @@ class Frame:
             self._condensed_stiffness()
         _, g = self._condense(None, self.local_geometric(L, np.ones(len(L))))
         g = _rotate_to_global(g, R)
-        d, n = self.dofs, self.ndof
-        if free_only:
-            index = -np.ones(self.ndof, dtype=np.int64)
-            index[self.free] = np.arange(int(self.free.sum()))
-            d, n = np.where(d >= 0, index[np.maximum(d, 0)], -1), int(self.free.sum())
+        d, n = self._element_dofs(free_only)
         keep = d >= 0
         mask = keep[:, :, None] & keep[:, None, :]
         rows = np.broadcast_to(d[:, :, None], g.shape)[mask]
