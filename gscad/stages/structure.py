@@ -173,6 +173,7 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
         seen.add(key)
         head = f"structural choice: candidate {len(table) + 1}/{wanted} (trial {int(r['trial'])})"
         say(progress, f"{head}: guides, net, fabrication")
+        base = {"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None}
         try:
             if r["trial"] == chosen_by_search.get("trial") and searched.guides is not None:
                 guides = searched.guides  # the search rebuilt this trial's exact guides already
@@ -184,15 +185,13 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
             built = fabricate(cfg, meshed.trimmed)
             analysed = _erect(cfg, meshed.trimmed, built, _prefixed(progress, head))
         except GscadError as exc:
-            table.append({"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
-                          "error": str(exc)})
+            table.append(base | {"error": str(exc)})
             continue
         e = analysed.erected
-        row = {"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
-               "passed": False, "erection_stress_max_Pa": e.stress_max, "buckling_factor": None}
+        row = base | {"passed": False, "erection_stress_max_Pa": e.stress_max, "buckling_factor": None}
         if e.converged and best is not None:
             bound = erection_margin(cfg, analysed, design_surface)
-            if round(bound / MARGIN_RESOLUTION) <= round(best_margin / MARGIN_RESOLUTION):
+            if not _beats(bound, best_margin):
                 say(progress, f"{head}: rejected, margin at most {bound:.3f} (best {best_margin:.3f})")
                 table.append(row | {"margin_at_most": bound,
                                     "rejected": f"margin at most {bound:.4g} from the erection stress and the "
@@ -204,8 +203,7 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
                 analysed.checks = _checks(cfg, analysed.model, e, analysed.loads, analysed.span, design_surface,
                                           _prefixed(progress, head))
             except GscadError as exc:
-                table.append({"trial": int(r["trial"]), "objective": float(r["objective"]), "margin": None,
-                              "error": str(exc)})
+                table.append(base | {"error": str(exc)})
                 continue
         margin = check_margin(analysed)
         ch = analysed.checks
@@ -214,7 +212,7 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
         table.append(row)
         # margins compared at MARGIN_RESOLUTION (an erection converged on another machine differs far below
         # it); equal margins keep the trial the search ranked first
-        if best is None or round(margin / MARGIN_RESOLUTION) > round(best_margin / MARGIN_RESOLUTION):
+        if best is None or _beats(margin, best_margin):
             best, best_margin = (row, meshed, built, analysed), margin
     if best is None:
         raise MeshingError("none of the best guide trials could be erected and checked: raise "
@@ -224,6 +222,11 @@ def choose_guides(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, *,
         say(progress, "structural choice: nonlinear response of the kept candidate")
         analysed.nonlinear = nonlinear_path(analysed, cfg.analysis.nonlinear_factors)
     return StructuralChoice(meshed, built, analysed, [row] + [t for t in table if t is not row])
+
+
+def _beats(margin: float, best: float) -> bool:
+    """True when ``margin`` is above ``best`` at :data:`MARGIN_RESOLUTION`."""
+    return round(margin / MARGIN_RESOLUTION) > round(best / MARGIN_RESOLUTION)
 
 
 def erection_margin(cfg: DesignConfig, result: AnalysisResult, design_surface: Optional["Surface"] = None) -> float:
