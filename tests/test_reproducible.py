@@ -79,7 +79,7 @@ def test_step_files_are_the_same_bytes_within_a_process_and_carry_the_fixed_time
     # the colour blocks came in the order of a map hashed by shape addresses: two writes of the same
     # model in one process differed too
     sys.path.insert(0, str(Path(__file__).parent / "fabrication"))
-    from conftest import make_cylinder_grid
+    from fabrication_helpers import make_cylinder_grid
 
     from gscad._stepfile import STEP_TIMESTAMP
     from gscad.fabrication import bracing, layered
@@ -116,7 +116,7 @@ def test_products_opencascade_names_itself_do_not_depend_on_earlier_writes(tmp_p
     import re
 
     sys.path.insert(0, str(Path(__file__).parent / "fabrication"))
-    from conftest import make_cylinder_grid
+    from fabrication_helpers import make_cylinder_grid
 
     from gscad.fabrication import layered
     from gscad.fabrication.step import export_step

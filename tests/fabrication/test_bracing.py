@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import R, W, make_plane_grid
+from fabrication_helpers import R, W, make_plane_grid
 from gscad.errors import InputError
 from gscad.fabrication.bracing import PATTERNS, Bracing, bracing
 

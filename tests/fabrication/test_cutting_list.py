@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import H, R, make_plane_grid
+from fabrication_helpers import H, R, make_plane_grid
 from gscad.compass.grid import TrimmedGrid
 from gscad.errors import GeometryError, InputError
 from gscad.fabrication.cutting_list import CuttingList, cutting_list, place_splices
@@ -131,7 +131,7 @@ def test_totals_add_up(cylinder_grid):
             assert b.end_extension == pytest.approx(ext, abs=1e-8)
     assert ext > cl.clearance and t["short_support_ends"] == 0
     # cut 1 mm under the nodes at theta = 6 w / R: every support end is ~3 mm from its connector
-    from conftest import make_cylinder_grid
+    from fabrication_helpers import make_cylinder_grid
 
     short = cutting_list(make_cylinder_grid(h=R * math.cos(6 / R) - 0.001)).totals()
     assert short["short_support_ends"] == short["supports"] > 0

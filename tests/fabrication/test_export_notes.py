@@ -3,7 +3,7 @@ a run's progress is never silent for the whole fabrication output."""
 
 from __future__ import annotations
 
-from conftest import make_plane_grid
+from fabrication_helpers import make_plane_grid
 from gscad.fabrication import fabricate
 from gscad.materials import Tube
 

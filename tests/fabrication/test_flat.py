@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import pdist
 
-from conftest import H, R, W, make_plane_grid
+from fabrication_helpers import H, R, W, make_plane_grid
 from gscad.errors import InputError
 from gscad.fabrication.flat import FlatGrid, flat_grid
 

@@ -171,7 +171,7 @@ def test_occ_reads_the_glb_back_with_the_names(tmp_path):
     from OCP.XCAFApp import XCAFApp_Application
     from OCP.XCAFDoc import XCAFDoc_DocumentTool
 
-    from conftest import make_cylinder_grid
+    from fabrication_helpers import make_cylinder_grid
     from gscad import _occ
 
     lg = layered(make_cylinder_grid(ni_half=8, nj=3), 0.068)

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import H, R, W, make_plane_grid
+from fabrication_helpers import H, R, W, make_plane_grid
 from gscad.compass.grid import TrimmedGrid
 from gscad.errors import InputError
 from gscad.fabrication.layers import LayeredGrid, layer_offsets, layered
@@ -165,7 +165,7 @@ def test_cut_point_on_a_node_gives_a_zero_end_segment(cylinder_grid):
 def test_ends_cutting_falls_back_with_a_warning_when_the_last_node_is_under_the_ground():
     # the node at theta = 6 w / R sits 1 mm above the cut; layer 0 (-e/2 along the outward normal) passes it
     # 0.034 cos(theta) = 12 mm lower, under the plane: that end keeps the normal offset, with a warning
-    from conftest import make_cylinder_grid
+    from fabrication_helpers import make_cylinder_grid
 
     h = R * math.cos(6 * W / R) - 0.001
     tg = make_cylinder_grid(h=h)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import R, HalfSpace, make_cylinder_grid, make_plane_grid
+from fabrication_helpers import R, HalfSpace, make_cylinder_grid, make_plane_grid
 from gscad.analysis.model import StructuralModel
 from gscad.fabrication import bracing, fabricate
 from gscad.fabrication.bracing import Bracing, BraceMember

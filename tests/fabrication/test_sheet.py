@@ -14,7 +14,7 @@ from ezdxf import bbox
 from ezdxf.tools.text_size import text_size
 from shapely.geometry import Polygon
 
-from conftest import make_plane_grid
+from fabrication_helpers import make_plane_grid
 from gscad.config import DesignConfig
 from gscad.errors import InputError
 from gscad.fabrication import bracing, cutting_list, flat_grid, layered

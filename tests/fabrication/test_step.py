@@ -7,7 +7,7 @@ import math
 import build123d as bd
 import pytest
 
-from conftest import make_cylinder_grid
+from fabrication_helpers import make_cylinder_grid
 from gscad.errors import MissingExtraError
 from gscad.fabrication import bracing, cutting_list, flat_grid, layered
 from gscad.fabrication.step import export_step, export_step_flat, named_shapes, to_build123d, to_cadquery

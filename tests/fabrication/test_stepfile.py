@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from conftest import make_cylinder_grid
+from fabrication_helpers import make_cylinder_grid
 from gscad import _stepfile
 from gscad.fabrication import bracing, layered
 from gscad.fabrication.step import export_step
