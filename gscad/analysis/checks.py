@@ -5,9 +5,11 @@ From the erected (prestressed) state, with the bracing fitted stress-free in the
 - linear frame analysis per combination (gscad.analysis.frame) of the load increment from the erected
   equilibrium (combination − the loads the erection already carries, e.g. the bars' self-weight);
   optionally the geometrically nonlinear response by relaxation from the erected state;
-- stress: erection + load, sigma = |N_e + N_l|/A + (|M_e| + |M_l|) v/I at each element end (the
-  moments are added by magnitude: an upper bound), against the short-term allowable; the erection
-  stress alone against the long-term allowable (it is permanent);
+- stress: erection + load, from the section forces (N, V2, V3, T, M2, M3) of both added component by
+  component at each element end (both in the element's section frame, gscad.analysis.section_frame), the
+  section's stress (:func:`section_stress`: normal stress of the axial force and the bending about both
+  axes, shear of both shear forces and the torsion, von Mises), against the short-term allowable; the
+  erection stress alone against the long-term allowable (it is permanent);
 - deflection of the SLS combinations against a limit (span/200 by default);
 - linear buckling factor of the ULS combinations about the erection prestress, against a minimum;
 - stiffness ratio braced / unbraced: max displacement of the unbraced grid over that of the braced
@@ -45,8 +47,8 @@ if TYPE_CHECKING:
 
     from gscad.surfaces import Surface
 
-__all__ = ["CheckItem", "CombinationResult", "Checks", "check", "combined_stress", "design_deviation",
-           "stiffness_ratio", "nonlinear_response", "support_span"]
+__all__ = ["CheckItem", "CombinationResult", "Checks", "check", "combined_stress", "section_stress",
+           "design_deviation", "stiffness_ratio", "nonlinear_response", "support_span"]
 
 
 @dataclass
@@ -103,6 +105,9 @@ class CombinationResult:
     nonlinear_displacement: float | None = None
     #: model node where the critical buckling mode is largest (-1 if not computed)
     buckling_node: int = -1
+    #: (2, 6) the section forces (N, V2, V3, T, M2, M3), N and N·m, erection + load, at the start and end node
+    #: of ``worst_element`` in its section frame (FrameResult.section_forces); None when the erection has none
+    section_forces: list[list[float]] | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -180,8 +185,9 @@ class Checks:
         if uls:
             g = max(uls, key=lambda c: c.max_stress)
             out.append(CheckItem.upper("stress", g.max_stress, self.load_allowable, "Pa",
-                                       f"{g.name}, element {g.worst_element}, erection + load, "
-                                       "short-term allowable"))
+                                       f"{g.name}, element {g.worst_element}, erection + load "
+                                       + ("section forces, von Mises" if g.section_forces is not None else
+                                          "(moments added by size)") + ", short-term allowable"))
         if sls:
             g = max(sls, key=lambda c: c.max_displacement)
             out.append(CheckItem.upper("deflection", g.max_displacement, self.deflection_limit, "m", g.name))
@@ -320,8 +326,9 @@ def check(
     used = np.zeros(model.n_nodes, dtype=bool)
     used[model.elements[erected.active].ravel()] = True
     worst_node = int(np.flatnonzero(used)[np.argmax(dev[used])])
-    frame = fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=braced)
-    A, inertia, _, v, _ = model.element_sections()
+    directors = _directors(erected)
+    frame = fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=braced,
+                           directors=directors)
     K = frame.stiffness()
     free = frame.free
     lu = fr._factor(K[free][:, free], "model", frame)
@@ -333,7 +340,7 @@ def check(
     if elsewhere:
         increments = [loads.forces(loads.combinations[k]) - erected.external_loads for k in elsewhere]
         shared = executor.submit(_buckling_factors, model, erected.nodes, erected.axial_force, increments,
-                                 crossings, braced)
+                                 crossings, braced, directors)
     for k, combo in enumerate(loads.combinations, 1):
         if progress is not None:
             here = buckling and combo.limit_state == "ULS" and k - 1 not in elsewhere
@@ -346,8 +353,10 @@ def check(
         if not np.all(np.isfinite(u)):
             raise InputError(fr.mechanism_message(frame, K[free][:, free], "model"))
         res = fr._result(frame, K, u, f)
-        sigma = combined_stress(erected, res, A, inertia, v)
+        sigma = combined_stress(model, erected, res)
         worst = int(np.argmax(sigma))
+        own = getattr(erected, "section_forces", None)
+        forces = None if own is None else (own[worst] + res.section_forces[worst]).tolist()
         bf = None
         bnode = -1
         if buckling and combo.limit_state == "ULS" and k - 1 not in elsewhere:
@@ -359,14 +368,15 @@ def check(
             nr = nonlinear_response(model, erected, loads.forces(combo))
             nl = float(np.linalg.norm(nr.nodes - erected.nodes, axis=1).max()) if nr.converged else math.inf
         results.append(CombinationResult(combo.name, combo.limit_state, res.max_displacement, float(sigma[worst]),
-                                         float(sigma[worst] / mat.allowable("short")), bf, worst, nl, bnode))
+                                         float(sigma[worst] / mat.allowable("short")), bf, worst, nl, bnode,
+                                         forces))
     if shared is not None:
         try:
             factors = shared.result()
         except BrokenProcessPool:  # the other process died: the solves are done here
             factors = _buckling_factors(model, erected.nodes, erected.axial_force,
                                         [loads.forces(loads.combinations[k]) - erected.external_loads
-                                         for k in elsewhere], crossings, braced)
+                                         for k in elsewhere], crossings, braced, directors)
         for k, (bf, bnode) in zip(elsewhere, factors):
             results[k].buckling_factor, results[k].buckling_node = bf, bnode
     ratio = cratio = None
@@ -401,10 +411,11 @@ def _critical(br: fr.BucklingResult) -> tuple[float, int]:
 
 
 def _buckling_factors(model: StructuralModel, nodes: np.ndarray, prestress: np.ndarray, increments: list,
-                      crossings: str, braced: bool) -> list[tuple[float, int]]:
+                      crossings: str, braced: bool, directors: np.ndarray | None) -> list[tuple[float, int]]:
     """[(critical factor, node)] of each load increment (n, 3) about the erected state ``nodes`` prestressed
-    by ``prestress``: the frame and solves of check (run by check's executor)."""
-    frame = fr.build_frame(model, nodes, crossings=crossings, include_bracing=braced)
+    by ``prestress``: the frame (section axes on ``directors``, (e, 3) or None) and solves of check (run by
+    check's executor)."""
+    frame = fr.build_frame(model, nodes, crossings=crossings, include_bracing=braced, directors=directors)
     return [_critical(fr.buckling(frame, inc, prestress=prestress, k=1)) for inc in increments]
 
 
@@ -432,15 +443,57 @@ def design_deviation(model: StructuralModel, erected: ErectedShape,
     return np.linalg.norm(x - np.asarray(pts, dtype=float).reshape(x.shape), axis=1)
 
 
-def combined_stress(erected: ErectedShape, result: fr.FrameResult, A: np.ndarray, inertia: np.ndarray,
-                    v: np.ndarray) -> np.ndarray:
-    """(e,) largest fibre stress of erection + load, Pa: |N_e + N_l| / A + (|M_e| + |M_l|) v / I taken at
-    each element end (start and end node), then the larger of the two ends.
+def _directors(erected: ErectedShape) -> np.ndarray | None:
+    """(e, 3) the erected material directors (the section's n axes) of a run with torsion, else None (the
+    net's normal): the section frame the erection's section forces are resolved in."""
+    return erected.directors if erected.torsion else None
 
-    The moments are added by size at the same end (the triangle inequality: an upper bound of the
-    true |M_e + M_l|, whose directions the two models do not share); adding the larger end moment of
-    the erection to the larger end moment of the load would add moments of different sections.
+
+def section_stress(model: StructuralModel, forces: np.ndarray) -> np.ndarray:
+    """(e, 2) stress, Pa, of the section forces ``forces`` (e, 2, 6) = (N, V2, V3, T, M2, M3) (N, N·m; at
+    both ends of every model element, in its section frame: FrameResult.section_forces) in the element's
+    section: the von Mises equivalent sqrt(σ² + 3 τ²) of
+
+    - σ = |N| / A + the bending stress: tube sqrt(M2² + M3²) r / I (it bends about the resultant axis);
+      rectangle (and any other section) the corner |M2| / W2 + |M3| / W3, W2 = I_n / v_n (width depth² / 6,
+      M2 bends in the plane of the element and the n axis), W3 = I_g / v_g (depth width² / 6);
+    - τ = |T| / W_t (``_twist.torsion_modulus``) + the shear: tube 2 sqrt(V2² + V3²) / A, rectangle
+      1.5 (|V2| + |V3|) / A (the largest shear stress of each direction, at the neutral axes).
+
+    Conservative, as the erection's stress: the largest shear stresses (mid side) are added to the largest
+    normal stress (outer fibre, corner), where they do not occur together.
     """
+    from gscad.analysis._twist import torsion_modulus
+
+    forces = np.asarray(forces, dtype=float)
+    if forces.shape != (model.n_elements, 2, 6):
+        raise InputError(f"forces must be (N, V2, V3, T, M2, M3) at both ends of every model element, a "
+                         f"({model.n_elements}, 2, 6) array, not {forces.shape}")
+    secs = [model.member_section(k) for k in range(len(model.members))]
+    em = model.element_member
+    A = np.array([s.A for s in secs])[em, None]
+    W2 = np.array([s.I_n / s.v_n for s in secs])[em, None]
+    W3 = np.array([s.I_g / s.v_g for s in secs])[em, None]
+    Wt = np.array([torsion_modulus(s) for s in secs])[em, None]
+    tube = np.array([s.kind == "tube" for s in secs])[em, None]
+    N, V2, V3, T, M2, M3 = np.moveaxis(np.abs(forces), -1, 0)
+    sigma = N / A + np.where(tube, np.hypot(M2, M3) / W2, M2 / W2 + M3 / W3)
+    tau = T / Wt + np.where(tube, 2.0 * np.hypot(V2, V3), 1.5 * (V2 + V3)) / A
+    return np.sqrt(sigma ** 2 + 3.0 * tau ** 2)
+
+
+def combined_stress(model: StructuralModel, erected: ErectedShape, result: fr.FrameResult) -> np.ndarray:
+    """(e,) stress of erection + load, Pa, the larger of the two ends of every element.
+
+    The section forces of the erection (``ErectedShape.section_forces``) and of the load (``result``, a frame
+    built on the erection's section axes) are added component by component at the same element end, then
+    :func:`section_stress`. An erection without section forces (read from a file written before they were
+    kept) gives the former bound |N_e + N_l| / A + (|M_e| + |M_l|) v / I (moments added by size).
+    """
+    own = getattr(erected, "section_forces", None)
+    if own is not None:
+        return section_stress(model, own + result.section_forces).max(axis=1)
+    A, inertia, _, v, _ = model.element_sections()
     m = erected.moment + result.moment  # (e, 2): same element ends in both models
     return np.abs(erected.axial_force + result.axial_force) / A + m.max(axis=1) * v / inertia
 
@@ -458,7 +511,8 @@ def stiffness_ratio(model: StructuralModel, erected: ErectedShape, loads: np.nda
     if measure not in ("max", "compliance"):
         raise InputError(f"measure {measure!r} must be 'max' or 'compliance'")
     f = np.asarray(loads, dtype=float)
-    braced = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings), f)
+    frame = fr.build_frame(model, erected.nodes, crossings=crossings, directors=_directors(erected))
+    braced = fr.linear(frame, f)
     ratios = _stiffness_ratios(model, erected, f, braced, crossings)
     return ratios[0] if measure == "max" else ratios[1]
 
@@ -468,7 +522,8 @@ def _stiffness_ratios(model: StructuralModel, erected: ErectedShape, loads: np.n
     """(max-displacement ratio, compliance ratio) of :func:`stiffness_ratio`, from the braced frame's
     solution ``braced`` under ``loads`` (n, 3); the unbraced frame is built and solved here."""
     b = braced
-    u = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=False), loads)
+    u = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=False,
+                                 directors=_directors(erected)), loads)
     out = []
     for num, den in ((u.max_displacement, b.max_displacement),
                      (float(np.sum(loads * u.displacement)), float(np.sum(loads * b.displacement)))):

@@ -13,8 +13,19 @@ N the axial forces of the linear solution under the load and K_L the load stiffn
 loads (pressure). K_G is the standard (McGuire et al. 2000, also PyNite's) beam geometric stiffness.
 Without K_L the loads keep their direction ("dead" loads).
 
-Sign conventions: axial force tension +; local x along the element, local z = the part of the
-reference vector (global Z unless given) normal to the element, y = z × x.
+Element local axes = the section frame (:mod:`gscad.analysis.section_frame`): x along the element from
+its start node to its end node, z the section's n axis (the erected material directors when given, else
+the net's normal projected perpendicular to the element), y = z × x, so that Iy (bending in the x-z
+plane, about y) is the section's I_n and Iz its I_g, as on GSA's local axes. Connectors of eccentric
+crossings take any z perpendicular to them (their section is round in effect: a stiff link).
+
+Section forces (``FrameResult.section_forces``, (e, 2, 6)): at the start node (index 0) and the end node
+(index 1) of every model element the stress resultants (N, V2, V3, T, M2, M3), N and N·m, in the section
+frame: N along x (tension +), V2 along y, V3 along z, T about x, M2 about y, M3 about z — the action of
+the part of the member beyond the section (towards the end node) on the part before it (the face whose
+outward normal is +x). The end forces on the element (``element_end_forces``) are these resultants at
+the end node and their negatives at the start node. With nodal loads only, N, V2, V3 and T are the same at
+both ends of an element and dM2/ds = +V3, dM3/ds = -V2.
 """
 
 from __future__ import annotations
@@ -28,6 +39,7 @@ import scipy.sparse.linalg as spla
 from gscad.analysis._beam import local_geometric, local_stiffness
 from gscad.analysis.loads import line_pressure  # noqa: F401  (re-exported: follower loads for buckling)
 from gscad.analysis.model import StructuralModel
+from gscad.analysis.section_frame import section_axes
 from gscad.errors import ConvergenceError, InputError
 
 __all__ = ["Frame", "FrameResult", "BucklingResult", "build_frame", "linear", "buckling", "line_pressure"]
@@ -57,7 +69,8 @@ class Frame:
         node_of: (N,) model node each frame node stands for.
         elements: (E, 2) frame node pairs. ``model_element``: (E,) model element (-1 for connectors).
         A, Iy, Iz, J: (E,) section constants (Iy for bending in the local x-z plane).
-        E, G: moduli, Pa. ref: (E, 3) reference vectors of the local z axes.
+        E, G: moduli, Pa. ref: (E, 3) the local z axis of every element (the section's n axis of the
+            model elements, section_frame.section_axes; projected perpendicular to the frame element).
         releases: (E, 12) bool released end DOFs. dofs: (E, 12) global DOF numbers (-1 = released).
         ndof: number of DOFs. fixed: (ndof,) bool restrained DOFs.
         member_of: (e,) int — the model member of each model element.
@@ -246,7 +259,7 @@ def build_frame(
     *,
     crossings: str = "pinned",
     include_bracing: bool = True,
-    normals: np.ndarray | None = None,
+    directors: np.ndarray | None = None,
     connector_stiffness: float = 100.0,
 ) -> Frame:
     """Frame of a StructuralModel in the geometry ``nodes`` (n, 3) (default: the model's nodes).
@@ -254,20 +267,27 @@ def build_frame(
     Args:
         crossings: ``"pinned"`` (each member keeps its rotations at a crossing) or ``"rigid"``.
         include_bracing: add the bracing members (pinned at their ends).
-        normals: (n, 3) reference vectors for the local z axes (e.g. surface normals); default global Z.
-        connector_stiffness: connector section = bar section × this factor (eccentric crossings).
+        directors: (e, 3) the section's n axis of every model element (``ErectedShape.directors`` of a run
+            with torsion); None or zero rows: the net's normal at ``nodes`` (section_frame.section_axes).
+            The elements' local z axes.
+        connector_stiffness: connector section = bar section × this factor (eccentric crossings). The two
+            layers of an eccentric crossing lie on either side along the crossing's normal turned upwards
+            (+z).
     """
     if crossings not in ("pinned", "rigid"):
         raise InputError(f"crossings {crossings!r} must be 'pinned' or 'rigid'")
     x = model.nodes if nodes is None else np.asarray(nodes, dtype=float)
     if x.shape != model.nodes.shape or not np.all(np.isfinite(x)):
         raise InputError(f"nodes must be a finite {model.nodes.shape} array")
+    if directors is not None and np.shape(directors) != (model.n_elements, 3):
+        raise InputError(f"directors must be one n axis per model element, a ({model.n_elements}, 3) array, "
+                         f"not {np.shape(directors)}")
     n = model.n_nodes
     A, _, J, _, em = model.element_sections()
     secs = [model.member_section(k) for k in range(len(model.members))]
     Iy_m = np.array([s.I_n for s in secs])
     Iz_m = np.array([s.I_g for s in secs])
-    ref_nodes = np.tile([0.0, 0.0, 1.0], (n, 1)) if normals is None else np.asarray(normals, dtype=float)
+    up = np.array([0.0, 0.0, 1.0])
     active = np.array([include_bracing or model.kinds[k] != "brace" for k in em])
     touch = [set() for _ in range(n)]
     for k, mb in enumerate(model.members):
@@ -296,8 +316,8 @@ def build_frame(
                 t.append(d / np.linalg.norm(d))
             nrm = np.cross(t[0], t[1])
             nn = np.linalg.norm(nrm)
-            nrm = ref_nodes[c] / np.linalg.norm(ref_nodes[c]) if nn < 1e-9 else nrm / nn
-            if nrm @ ref_nodes[c] < 0:
+            nrm = up if nn < 1e-9 else nrm / nn
+            if nrm @ up < 0:
                 nrm = -nrm
             new = n + len(layer_node)
             layer_node[int(c)] = new
@@ -349,7 +369,7 @@ def build_frame(
     key_p, key_q = keys(elements[:, 0]), keys(elements[:, 1])
     A_f, J_f = A[sel], J[sel]
     Iy_f, Iz_f = Iy_m[ksel], Iz_m[ksel]
-    ref = ref_nodes[model.elements[sel, 0]] + ref_nodes[model.elements[sel, 1]]
+    ref = section_axes(model, x, directors)[sel, 2]
     model_element = sel.copy()
     if conn:
         big = connector_stiffness
@@ -401,8 +421,10 @@ class FrameResult:
     Attributes:
         displacement: (n, 3) float, m — at the model nodes (eccentric crossings: the family-0 layer).
         axial_force: (e,) float, N, tension + (model elements; 0 for members left out).
-        moment: (e, 2) float, N·m — bending moment magnitude at both element ends.
-        end_forces: (E, 12) float — local end forces of every frame element (connectors included).
+        moment: (e, 2) float, N·m — bending moment magnitude at both element ends (hypot(M2, M3)).
+        section_forces: (e, 2, 6) float — (N, V2, V3, T, M2, M3), N and N·m, at the start (0) and end (1)
+            node of every model element, in its section frame (module docstring; 0 for members left out).
+        end_forces: (E, 12) float — local end forces on every frame element (connectors included).
         reactions: (n, 3) float, N.
         u: (ndof,) the full displacement vector.
     """
@@ -413,6 +435,7 @@ class FrameResult:
     end_forces: np.ndarray
     reactions: np.ndarray
     u: np.ndarray
+    section_forces: np.ndarray
 
     @property
     def max_displacement(self) -> float:
@@ -514,15 +537,15 @@ def _result(frame: Frame, K, u, f) -> FrameResult:
     n = frame.n_model
     sel = frame.model_element >= 0
     nel = frame.n_model_elements
-    axial = np.zeros(nel)
-    moment = np.zeros((nel, 2))
-    axial[frame.model_element[sel]] = ef[sel, 6]
-    moment[frame.model_element[sel], 0] = np.hypot(ef[sel, 4], ef[sel, 5])
-    moment[frame.model_element[sel], 1] = np.hypot(ef[sel, 10], ef[sel, 11])
+    # stress resultants: the end forces on the element at its end node, their negatives at its start node
+    sf = np.zeros((nel, 2, 6))
+    sf[frame.model_element[sel], 0] = -ef[sel, :6]
+    sf[frame.model_element[sel], 1] = ef[sel, 6:]
     r = K @ u - f
     reactions = np.where(frame.fixed[:3 * n].reshape(n, 3), r[:3 * n].reshape(n, 3), 0.0)
-    return FrameResult(displacement=u[:3 * n].reshape(n, 3).copy(), axial_force=axial, moment=moment,
-                       end_forces=ef, reactions=reactions, u=u)
+    return FrameResult(displacement=u[:3 * n].reshape(n, 3).copy(), axial_force=sf[:, 1, 0].copy(),
+                       moment=np.hypot(sf[..., 4], sf[..., 5]), end_forces=ef, reactions=reactions, u=u,
+                       section_forces=sf)
 
 
 @dataclass
