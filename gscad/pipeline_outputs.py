@@ -86,8 +86,14 @@ def write_outputs(design: "Design", out: Path) -> dict[str, Path]:
     from gscad.fabrication.sheet import sheet_title
 
     notes = (lambda text: say(progress, f"outputs: fabrication, {text}")) if progress else None
-    for name, path in design.fabrication.export(fab, progress=bars, notes=notes,
-                                                title=sheet_title(design.config)).items():
+    fabrication, match = design.fabrication, getattr(design.analysis_result, "match", None)
+    if match is not None:  # analysis.match_shape: the supports at the moved anchors, and the files say so
+        from gscad.analysis.match import fabrication_supports
+
+        fabrication = fabrication.moved_supports(
+            fabrication_supports(match, design.trimmed, fabrication.layered.supports))
+    for name, path in fabrication.export(fab, progress=bars, notes=notes,
+                                         title=sheet_title(design.config)).items():
         put(f"fabrication/{name}", path)
 
     if design.analysis_result is not None:

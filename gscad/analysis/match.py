@@ -45,7 +45,8 @@ from gscad.analysis.relax import ErectedShape, _Solver, relax
 from gscad.analysis.stability import tangent_stability
 from gscad.errors import ConvergenceError, InputError
 
-__all__ = ["MatchResult", "ShapeMatch", "match_shape", "CONTROLS", "anchor_frames"]
+__all__ = ["MatchResult", "ShapeMatch", "match_shape", "CONTROLS", "anchor_frames", "outline_frames",
+           "support_map", "fabrication_supports"]
 
 #: the anchor moves a builder can set, in the anchor's frame: along the outline (horizontal), across it
 #: (horizontal, towards the inside) and the height (+z)
@@ -82,6 +83,76 @@ def anchor_frames(model: StructuralModel, neighbours: int = 2) -> np.ndarray:
         out[i, 0, :2] = t if t[0] * a[1] - t[1] * a[0] > 0 else -t  # along x across = +z (right-handed frame)
         out[i, 1, :2] = a
     return out
+
+
+def support_map(model: StructuralModel, trimmed: Any) -> np.ndarray:
+    """(s_t,) int: for each support of the trimmed grid (``trimmed.supports``' order), the index of the
+    model's support that holds that bar end (into ``model.supports``), -1 if none (a part pruned away).
+
+    The model's bar members carry the grid bars' names (StructuralModel.from_grid); a bar end of kind
+    "support" is the member's first or last node (its last kept node, with ``snap``)."""
+    names = model.names or []
+    member = {nm: k for k, nm in enumerate(names) if model.kinds[k] == "bar"}
+    where = {int(node): j for j, node in enumerate(model.supports)}
+    out = np.full(len(trimmed.supports), -1, dtype=np.int64)
+    for k, (bi, end) in enumerate(zip(trimmed.support_bar, trimmed.support_end)):
+        m = member.get(str(trimmed.bars[int(bi)].name))
+        if m is not None:
+            out[k] = where.get(int(model.members[m][-1 if int(end) else 0]), -1)
+    return out
+
+
+def outline_frames(model: StructuralModel, trimmed: Any, h: float = 1e-4) -> np.ndarray:
+    """(s, 3, 3) float: per model support, along / across / up (rows) from the support outline itself.
+
+    The outline is the curve where the cutting's signed distance d (``trimmed.cutting``) vanishes on the
+    grid's surface S(u, v); at a support's (u, v) (``trimmed.support_uv``) its tangent is
+    S_u (-d_v) + S_v d_u (d_u, d_v: central differences of d(S(u, v)) with steps ``h`` x the domain's
+    size). Along is its plan direction; across is horizontal, perpendicular to it, towards the kept side
+    (where d grows); up is +z. A support that no cut point gives (or where the outline is vertical) keeps
+    the frame of :func:`anchor_frames` (the fit through neighbouring anchors)."""
+    out = anchor_frames(model)
+    cutting, surface = getattr(trimmed, "cutting", None), getattr(trimmed, "surface", None)
+    if not callable(getattr(cutting, "signed_distance", None)) or surface is None:
+        return out
+    uv = np.asarray(trimmed.support_uv, dtype=float).reshape(-1, 2)
+    which = support_map(model, trimmed)
+    u0, u1, v0, v1 = surface.bounds
+    du, dv = h * (u1 - u0), h * (v1 - v0)
+
+    def d(a, b):
+        return np.asarray(cutting.signed_distance(surface.evaluate(a, b)), dtype=float)
+
+    gu = (d(uv[:, 0] + du, uv[:, 1]) - d(uv[:, 0] - du, uv[:, 1])) / (2 * du)
+    gv = (d(uv[:, 0], uv[:, 1] + dv) - d(uv[:, 0], uv[:, 1] - dv)) / (2 * dv)
+    D = surface.derivatives(uv[:, 0], uv[:, 1], 1)
+    su, sv = D[:, 1, 0], D[:, 0, 1]
+    tangent = su * -gv[:, None] + sv * gu[:, None]
+    inward = (su * gu[:, None] + sv * gv[:, None])[:, :2]
+    done = np.zeros(len(model.supports), dtype=bool)
+    for k, j in enumerate(which):
+        size = np.linalg.norm(tangent[k, :2])
+        if j < 0 or done[j] or not size > 1e-3 * np.linalg.norm(tangent[k]):
+            continue
+        t = tangent[k, :2] / size
+        a = np.array([-t[1], t[0]])
+        if np.dot(a, inward[k]) < 0:
+            a = -a
+        out[j, 0, :2] = t if t[0] * a[1] - t[1] * a[0] > 0 else -t  # along x across = +z
+        out[j, 1, :2] = a
+        done[j] = True
+    return out
+
+
+def fabrication_supports(result: "MatchResult", trimmed: Any, points: np.ndarray | None = None) -> np.ndarray:
+    """(s_t, 3) float, m: the trimmed grid's supports (``points``, default ``trimmed.supports``) moved as
+    the matched anchors of the model that hold them (:func:`support_map`); a support no anchor holds
+    stays."""
+    p = np.asarray(trimmed.supports if points is None else points, dtype=float).reshape(-1, 3).copy()
+    which = support_map(result.model, trimmed)
+    ok = which >= 0
+    p[ok] += (result.targets - result.targets_before)[which[ok]]
+    return p
 
 
 def _distances(target, x: np.ndarray, used: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

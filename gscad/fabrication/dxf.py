@@ -9,7 +9,8 @@ sizes and the pitch of both families, dimension style GSCAD), SHEET (frame and t
 because the bracing belongs to the erected state, BRACING (bracing layer 2 at +3e/2, outline members
 included), BRACING_3 (the b-diagonals of pattern "both", layer 3 at +5e/2) and their *_LABELS. $EXTMIN/$EXTMAX
 are the sheet's frame. 3D drawing: LAYER_0, LAYER_1 (tube axes as 3D polylines), BRACING, BRACING_3,
-SUPPORTS (points). Drawing units mm by default ($INSUNITS set).
+SUPPORTS (points; when the layered grid's ``info["supports_note"]`` says they were moved, e.g. by
+gscad.analysis.match_shape, the layer's description says so). Drawing units mm by default ($INSUNITS set).
 """
 
 from __future__ import annotations
@@ -210,6 +211,9 @@ def grid3d_dxf(model: Any, *, bracing: Any = None, unit: str = "mm", labels: boo
             msp.add_polyline3d([tuple(map(float, p)) for p in m.axis * k], dxfattribs={"layer": _brace_layer(m)})
     for p in lg.supports * k:
         msp.add_point(tuple(map(float, p)), dxfattribs={"layer": "SUPPORTS"})
+    note = lg.info.get("supports_note")
+    if note:  # the supports are not the design's (e.g. moved by gscad.analysis.match_shape): the layer says so
+        doc.layers.get("SUPPORTS").description = f"anchors {note}"
     return doc
 
 

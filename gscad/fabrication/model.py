@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from gscad.errors import InputError
 from gscad.fabrication.bracing import Bracing, bracing as make_bracing
 from gscad.fabrication.cutting_list import DEFAULT_CLEARANCE, DEFAULT_STOCK, CuttingList, cutting_list
 from gscad.fabrication.flat import FlatGrid, flat_grid
@@ -66,16 +70,35 @@ class Fabrication:
         return out
 
     def anchors_csv(self) -> str:
-        """CSV: one row per support: its bar, end, layer, the point on the surface and the layer's anchor, m."""
+        """CSV: one row per support: its bar, end, layer, the point on the surface and the layer's anchor, m
+        (with supports moved, see :meth:`moved_supports`, a last column ``note`` says so)."""
         lg, tg = self.layered, self.trimmed
-        lines = ["support,bar,end,layer,x,y,z,anchor_x,anchor_y,anchor_z"]
+        note = lg.info.get("supports_note")
+        lines = ["support,bar,end,layer,x,y,z,anchor_x,anchor_y,anchor_z" + (",note" if note else "")]
         anchors = lg.anchors if lg.anchors is not None else lg.supports
         for k, (bi, end) in enumerate(zip(tg.support_bar, tg.support_end)):
             b = lg.bars[int(bi)]
             p, a = lg.supports[k], anchors[k]
             lines.append(f"{k},{b.name},{'end' if int(end) else 'start'},{b.layer},"
-                         + ",".join(f"{x:.4f}" for x in (*p, *a)))
+                         + ",".join(f"{x:.4f}" for x in (*p, *a)) + (f",{note}" if note else ""))
         return "\n".join(lines) + "\n"
+
+    def moved_supports(self, points: Any, note: str = "moved by match_shape") -> "Fabrication":
+        """A copy whose supports are at ``points`` ((s, 3) float, m, TrimmedGrid.supports' order) and the
+        layers' anchors moved with them: the support markers of gridshell_3d.dxf (layer SUPPORTS, its
+        description ``anchors <note>``), gridshell(_axes).step (group ``supports_<note>``), the glTF and
+        anchors.csv (column ``note``). The bars, cutting list and flat grid are those of the design."""
+        import copy
+
+        lg = self.layered
+        pts = np.asarray(points, dtype=float)
+        if pts.shape != lg.supports.shape or not np.all(np.isfinite(pts)):
+            raise InputError(f"points must be a finite {lg.supports.shape} array, one per support, m")
+        moved = copy.copy(lg)
+        moved.supports = pts.copy()
+        moved.anchors = None if lg.anchors is None else lg.anchors + (pts - lg.supports)
+        moved.info = {**lg.info, "supports_note": str(note)}
+        return dataclasses.replace(self, layered=moved)
 
     def to_build123d(self, solids: bool = True, flat: bool = False, unit: Any = "mm"):
         """The erected gridshell (or with ``flat=True`` the flat grid) as a build123d Compound (show it

@@ -3,7 +3,8 @@
 Each bar is a tube solid (the section's annulus swept along the bar's axis on its layer, a smooth
 B-spline through the measured axis samples), named after the bar and coloured per family; bracing
 members likewise (group "bracing" for bracing layer 2, "bracing_layer_3" for the b-diagonals of pattern
-"both"); supports are small spheres. ``solids=False`` writes the centre lines only (named
+"both"); supports are small spheres (group "supports", or "supports_moved_by_match_shape" when the layered
+grid's ``info["supports_note"]`` says they were moved). ``solids=False`` writes the centre lines only (named
 edges).
 
 Units (see :mod:`gscad.units`): the shapes are built in metres; ``to_build123d``, ``flat_to_build123d``
@@ -167,7 +168,8 @@ def _items(layered_grid: LayeredGrid, bracing: Any, section: Section, solids: bo
 
                 shape = BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex()
             items.append((f"support_{k:03d}", shape, SUPPORT_COLOUR))
-        groups.append(("supports", items))
+        note = layered_grid.info.get("supports_note")  # e.g. "moved by match_shape": the group's name says so
+        groups.append(("supports" if not note else "supports " + note.replace(" ", "_"), items))
     return groups
 
 

@@ -132,10 +132,10 @@ def _erect(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
     erected = relax(model, self_weight=True, progress=relax_progress(progress))
     match = None
     if a.match_shape and match_to is not None and erected.converged:
-        from gscad.analysis.match import match_shape
+        from gscad.analysis.match import match_shape, outline_frames
 
         say(progress, "moving the anchors so that the erected grid fits the design surface (match_shape)")
-        match = match_shape(model, match_to, erected=erected)
+        match = match_shape(model, match_to, erected=erected, frames=outline_frames(model, trimmed))
         model, erected = match.model, match.after
     snow, wind = cfg.loads.snow, cfg.loads.wind
     cpe, cpe_source = design_cpe([] if wind is None else wind.cpe)  # the design file's, else the defaults

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from gscad.analysis import match_shape, relax
-from gscad.analysis.match import ShapeMatch, anchor_frames
+from gscad.analysis.match import ShapeMatch, anchor_frames, fabrication_supports, support_map
 from gscad.analysis.match_plots import match_figure, write_anchors_csv
 from gscad.analysis.model import StructuralModel
 from gscad.errors import InputError
@@ -168,3 +168,46 @@ def test_the_structural_stage_moves_the_anchors_when_asked(tmp_path, monkeypatch
     assert item.value == pytest.approx(m.deviation_after[m.measured].max(), rel=1e-6)
     files = write_analysis(result, tmp_path)
     assert files["anchors.csv"].is_file() and files["match.png"].is_file()
+    _check_outline_frames(m, meshed.trimmed)
+    _check_moved_supports(m, built.fabrication, meshed.trimmed, tmp_path / "fabrication")
+
+
+def _check_outline_frames(m, trimmed):
+    # the cut z = 4 of a height field z = f(x, y): the outline is the level line f = 4, its plan tangent
+    # perpendicular to grad f = -(n_x, n_y) / n_z (the surface's normal at the cut point), the kept side
+    # (higher) along grad f
+    which = support_map(m.model, trimmed)
+    n = trimmed.surface.normal(trimmed.support_uv[:, 0], trimmed.support_uv[:, 1])
+    grad = -n[:, :2] / n[:, 2:3]
+    grad /= np.linalg.norm(grad, axis=1, keepdims=True)
+    first = [int(np.flatnonzero(which == j)[0]) for j in range(len(m.model.supports)) if (which == j).any()]
+    assert len(first) == len(m.model.supports)
+    f = m.frames[which[first]]
+    assert np.allclose(np.einsum("ij,ij->i", f[:, 0, :2], grad[first]), 0.0, atol=1e-6)
+    assert np.allclose(np.einsum("ij,ij->i", f[:, 1, :2], grad[first]), 1.0, atol=1e-6)
+    assert np.allclose(np.einsum("sij,skj->sik", m.frames, m.frames), np.eye(3)[None], atol=1e-12)
+
+
+def _check_moved_supports(m, fabrication, trimmed, out):
+    # the fabrication's 3D DXF and STEP carry the supports at the moved anchors and say so; the expected
+    # points found here by the nearest model anchor (within the snap) rather than by the bars' names
+    import build123d as bd
+    import ezdxf
+
+    from gscad.fabrication.step import named_shapes
+
+    moves = m.targets - m.targets_before
+    near = np.linalg.norm(trimmed.supports[:, None] - m.targets_before[None], axis=2)
+    expected = trimmed.supports + np.where(near.min(axis=1)[:, None] < 0.35, moves[near.argmin(axis=1)], 0.0)
+    assert np.linalg.norm(expected - trimmed.supports, axis=1).max() > 1e-3
+    moved = fabrication.moved_supports(fabrication_supports(m, trimmed))
+    files = moved.export(out, gltf=False, plot=False, pdf=False)
+    doc = ezdxf.readfile(files["gridshell_3d.dxf"])
+    assert doc.layers.get("SUPPORTS").description == "anchors moved by match_shape"
+    pts = np.array([p.dxf.location for p in doc.modelspace().query('POINT[layer=="SUPPORTS"]')]) / 1e3
+    assert np.allclose(pts, expected, atol=1e-6)
+    tree = bd.import_step(str(files["gridshell.step"]))
+    group = next(c for c in tree.children if c.label == "supports_moved_by_match_shape")
+    got = {label: np.array(tuple(s.center())) / 1e3 for label, s in named_shapes(group)}  # sphere centres
+    assert np.allclose([got[f"support_{k:03d}"] for k in range(len(expected))], expected, atol=1e-6)
+    assert files["anchors.csv"].read_text().splitlines()[1].endswith(",moved by match_shape")
