@@ -26,7 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from gscad.stages import AnalysisResult
 
 __all__ = ["write_outputs", "write_analysis", "build_report", "report_figures", "failing_checks", "write_timings",
-           "FIGURE_CAPTIONS"]
+           "governing_element_rows", "FIGURE_CAPTIONS"]
 
 
 FIGURE_DPI = 120
@@ -172,8 +172,10 @@ def failing_checks(design: "Design") -> list[tuple[str, str]]:
     if not ch.stress_ok:
         g = ch.governing("max_stress")
         out.append(("stress under load", (
-            f"under {g.name} the bent bars reach {g.max_stress / 1e6:.0f} MPa (erection + load, moments added "
-            f"by size: an upper bound), above the {ch.load_allowable / 1e6:.0f} MPa short-term allowable.")))
+            f"under {g.name} the bent bars reach {g.max_stress / 1e6:.0f} MPa (erection + load"
+            + (", von Mises of the section forces" if g.section_forces is not None else
+               ", moments added by size: an upper bound")
+            + f"), above the {ch.load_allowable / 1e6:.0f} MPa short-term allowable.")))
     if not ch.deflection_ok:
         g = ch.governing("max_displacement")
         out.append(("deflection", (
@@ -191,6 +193,37 @@ def failing_checks(design: "Design") -> list[tuple[str, str]]:
             "pressure is highest: a stiffer grid there (thicker tube wall, finer pitch, both diagonals in "
             "every cell) or more curvature in the shape raises the factor.")))
     return out
+
+
+#: (label, unit) of the section forces N, V2, V3, T, M2, M3 in the governing-element table
+_SECTION_FORCES = (("N, axial force (tension +)", "N"), ("V2, shear force along y", "N"),
+                   ("V3, shear force along z (the n axis)", "N"), ("T, torsion about x", "N·m"),
+                   ("M2, bending about y (in the plane of x and n)", "N·m"),
+                   ("M3, bending about z (in the surface)", "N·m"))
+
+
+def governing_element_rows(checks, erected) -> list[Row]:
+    """The report's governing-element table: the element of the largest ULS stress utilisation
+    (``checks.governing()``), where it is, and its section forces N, V2, V3, T, M2, M3 (erection + load,
+    ``CombinationResult.section_forces``) at its start and end node, in N and N·m, in its section frame."""
+    g = checks.governing()
+    k = g.worst_element
+    if not 0 <= k < len(erected.elements):
+        return []
+    p, q = (int(i) for i in erected.elements[k])
+    xp, xq = erected.nodes[p], erected.nodes[q]
+    rows = [Row("element", f"{k} (member {int(erected.element_member[k])}), node {p} ({xp[0]:.2f}, {xp[1]:.2f}, "
+                f"{xp[2]:.2f}) m to node {q} ({xq[0]:.2f}, {xq[1]:.2f}, {xq[2]:.2f}) m; {g.name}, "
+                f"{g.max_stress / 1e6:.0f} MPa")]
+    if g.section_forces is None:
+        return rows + [Row("section forces", "not kept by this erection (a file written before they were): the "
+                           "stress is the former bound, moments added by size")]
+    rows.append(Row("section frame", "x from the start to the end node, z the section's n axis (the surface "
+                    "normal side), y = z × x; forces of the part beyond the section on the part before it"))
+    f = g.section_forces
+    for i, (label, unit) in enumerate(_SECTION_FORCES):
+        rows.append(Row(f"{label}, start / end", f"{f[0][i]:.1f} / {f[1][i]:.1f} {unit}"))
+    return rows
 
 
 def _verdict(ok: bool | None) -> str:
@@ -283,6 +316,8 @@ def build_report(design: "Design", files: dict[str, Path]) -> Report:
             if case.kind == "W":
                 ana.append(Row(f"wind case {case.name}", f"{case.description}; cpe: {case.cpe_source}"))
         sections.append(("Structure", ana))
+        if ch is not None and any(c.limit_state == "ULS" for c in ch.combinations):
+            sections.append(("Governing element (erection + load, ULS stress)", governing_element_rows(ch, e)))
         why = failing_checks(design)
         if why:
             sections.append(("Why a check fails", [Row(k, v, "FAIL") for k, v in why]))

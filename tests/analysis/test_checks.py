@@ -164,11 +164,13 @@ def test_a_dangling_stub_is_pruned_and_leaves_no_spurious_buckling_mode():
 
 
 def test_combined_stress_adds_the_moments_of_the_same_element_end():
-    # ULS stress of a combination, recomputed element by element and end by end from the erected
-    # moments and an independent linear solve of the increment: max over ends of
-    # |N_e + N_l| / A + (M_e + M_l) v / I; never above the old bound (larger end + larger end)
+    # an erection without section forces (a file written before they were kept): the ULS stress of a
+    # combination, recomputed element by element and end by end from the erected moments and an
+    # independent linear solve of the increment: max over ends of |N_e + N_l| / A + (M_e + M_l) v / I;
+    # never above the old bound (larger end + larger end)
     m = _braced_grid()
     er = relax(m, self_weight=True)
+    er.section_forces = None
     F = np.zeros((m.n_nodes, 3))
     F[:, 0] = 50.0
     F[:, 2] = -100.0
@@ -187,6 +189,37 @@ def test_combined_stress_adds_the_moments_of_the_same_element_end():
     old = (np.abs(er.axial_force + lin.axial_force) / A
            + (er.moment.max(axis=1) + lin.moment.max(axis=1)) * v / inertia).max()
     assert best <= old * (1 + 1e-12)
+
+
+def test_stress_adds_the_section_forces_of_erection_and_load_component_wise():
+    # erection section forces S_e (here those of another load on the same frame: any set in the section
+    # frame) + the load's S_l of an independent linear solve, end by end; the stress of the sum
+    # (section_stress), its largest element, and the governing element's forces in the result
+    from gscad.analysis.checks import section_stress
+
+    for section in (TUBE, Rectangle(0.05, 0.02)):
+        m = _braced_grid()
+        m.section = section
+        er = relax(m, self_weight=True)
+        side = np.zeros((m.n_nodes, 3))
+        side[:, 1] = 30.0
+        S_e = fr.linear(fr.build_frame(m, er.nodes), side).section_forces
+        er.section_forces = S_e
+        F = np.zeros((m.n_nodes, 3))
+        F[:, 0] = 50.0
+        F[:, 2] = -100.0
+        loads = LoadSet([LoadCase("G", "G", er.external_loads), LoadCase("W", "W", F)],
+                        [Combination("ULS W", "ULS", {"G": 1.0, "W": 1.5})])
+        res = check(m, er, loads, buckling=False).combinations[0]
+        S_l = fr.linear(fr.build_frame(m, er.nodes, directors=er.directors if er.torsion else None),
+                        1.5 * F).section_forces
+        sigma = section_stress(m, S_e + S_l).max(axis=1)
+        assert res.max_stress == pytest.approx(sigma.max(), rel=1e-9)
+        assert res.worst_element == int(np.argmax(sigma))
+        np.testing.assert_allclose(res.section_forces, (S_e + S_l)[res.worst_element], rtol=1e-9,
+                                   atol=1e-9 * np.abs(S_e + S_l).max())
+        # the components partly cancel: the stress of the sum is below the sum of the stresses
+        assert sigma.max() < (section_stress(m, S_e) + section_stress(m, S_l)).max(axis=1).max()
 
 
 def test_nonlinear_response_of_a_lath_grid_continues_from_the_erected_frames():
