@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from dome_design import write_dome_design
 
 from gscad.errors import InputError
 from gscad.pipeline import Design
-from gscad.surfaces import Surface
 
 
 PROGRESS: list[str] = []  # the lines the dome's run reported (Design(progress=callable))
@@ -18,16 +18,7 @@ PROGRESS: list[str] = []  # the lines the dome's run reported (Design(progress=c
 @pytest.fixture(scope="module")
 def dome_design(tmp_path_factory):
     folder = tmp_path_factory.mktemp("design")
-    # a shallow dome z = 3 - (x² + y²) / 12 over a 10 x 10 m square, written as a user's STEP file
-    x, y = np.meshgrid(np.linspace(-5, 5, 7), np.linspace(-5, 5, 7), indexing="ij")
-    Surface.from_points(np.stack([x, y, 3 - (x**2 + y**2) / 12], -1)).write(folder / "dome.step")
-    (folder / "design.toml").write_text(
-        '[surface]\nsource = "dome.step"\n'
-        '[domain]\nextend = 1.0\ncut = "z=1.5"\n'
-        '[mesh]\npitch = 1.0\n'
-        '[guides]\nmode = "given"\norigin = [0.5, 0.5]\nangle_deg = 45\n'
-        '[fabrication]\nbracing = "quad-alternate"\n'
-        '[analysis]\nbuckling_min = 1.0\n')
+    write_dome_design(folder)
     design = Design.from_toml(folder / "design.toml", progress=PROGRESS.append)
     design.run(folder / "out")
     return design, folder / "out"

@@ -11,26 +11,16 @@ from pathlib import Path
 
 import pytest
 
-# the small dome of tests/test_pipeline.py, from its own STEP file (so write_surface is compared too)
+# the small dome of tests/dome_design.py (shared with test_pipeline.py), from its own STEP file (so write_surface is compared too)
 SCRIPT = r'''
 import sys
 from pathlib import Path
-import numpy as np
+sys.path.insert(0, sys.argv[2])
+from dome_design import write_dome_design
 from gscad.pipeline import Design
-from gscad.surfaces import Surface
 
 folder = Path(sys.argv[1])
-folder.mkdir(parents=True, exist_ok=True)
-x, y = np.meshgrid(np.linspace(-5, 5, 7), np.linspace(-5, 5, 7), indexing="ij")
-Surface.from_points(np.stack([x, y, 3 - (x**2 + y**2) / 12], -1)).write(folder / "dome.step")
-(folder / "design.toml").write_text(
-    '[surface]\nsource = "dome.step"\n'
-    '[domain]\nextend = 1.0\ncut = "z=1.5"\n'
-    '[mesh]\npitch = 1.0\n'
-    '[guides]\nmode = "given"\norigin = [0.5, 0.5]\nangle_deg = 45\n'
-    '[fabrication]\nbracing = "quad-alternate"\n'
-    '[analysis]\nbuckling_min = 1.0\n')
-Design.from_toml(folder / "design.toml").run(folder / "out")
+Design.from_toml(write_dome_design(folder)).run(folder / "out")
 '''
 
 # wall times: the one output that may differ between two runs of the same design
@@ -40,8 +30,8 @@ NOT_COMPARED = {"out/timings.json"}
 def _run(folder: Path, seed: str) -> None:
     env = dict(os.environ, PYTHONHASHSEED=seed, MPLBACKEND="Agg", OMP_NUM_THREADS="1")
     env.pop("SOURCE_DATE_EPOCH", None)
-    done = subprocess.run([sys.executable, "-c", SCRIPT, str(folder)], env=env, capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run([sys.executable, "-c", SCRIPT, str(folder), str(Path(__file__).parent)], env=env,
+                          capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
 
 

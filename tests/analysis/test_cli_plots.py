@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from analysis_helpers import write_bump_grid
 
 from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import relax
@@ -15,20 +16,7 @@ from gscad.materials import Material, Tube
 
 @pytest.fixture(scope="module")
 def trimmed_json(tmp_path_factory):
-    from gscad.compass import GuideCurves, compass_mesh
-    from gscad.surfaces import Surface
-    from gscad.surfaces.domain import Plane
-
-    # a dome-like bump (paraboloid patch), meshed at 1 m pitch and cut by the plane z = 0
-    s = np.linspace(-6, 6, 7)
-    X, Y = np.meshgrid(s, s, indexing="ij")
-    srf = Surface.from_points(np.stack([X, Y, 3.0 - 0.05 * (X**2 + Y**2)], axis=-1))
-    u0, u1, v0, v1 = srf.bounds
-    guides = GuideCurves.geodesic(srf, origin=((u0 + u1) / 2, (v0 + v1) / 2), angle=0.0)
-    trimmed = compass_mesh(srf, guides, pitch=1.0).trim(Plane(z=0.0))
-    path = tmp_path_factory.mktemp("grid") / "grid.json"
-    trimmed.save_json(path)
-    return path, trimmed
+    return write_bump_grid(tmp_path_factory.mktemp("grid"))
 
 
 def test_analyse_command(trimmed_json, tmp_path):

@@ -7,28 +7,15 @@ from __future__ import annotations
 import errno
 import os
 
-import numpy as np
 import pytest
+from analysis_helpers import write_bump_grid
 
 from gscad.errors import ExportError
 
 
 @pytest.fixture(scope="module")
 def trimmed_json(tmp_path_factory):
-    from gscad.compass import GuideCurves, compass_mesh
-    from gscad.surfaces import Surface
-    from gscad.surfaces.domain import Plane
-
-    # the dome-like bump of test_cli_plots.py, meshed at 1 m pitch and cut by z = 0
-    s = np.linspace(-6, 6, 7)
-    X, Y = np.meshgrid(s, s, indexing="ij")
-    srf = Surface.from_points(np.stack([X, Y, 3.0 - 0.05 * (X**2 + Y**2)], axis=-1))
-    u0, u1, v0, v1 = srf.bounds
-    guides = GuideCurves.geodesic(srf, origin=((u0 + u1) / 2, (v0 + v1) / 2), angle=0.0)
-    trimmed = compass_mesh(srf, guides, pitch=1.0).trim(Plane(z=0.0))
-    path = tmp_path_factory.mktemp("grid") / "grid.json"
-    trimmed.save_json(path)
-    return path
+    return write_bump_grid(tmp_path_factory.mktemp("grid"))[0]
 
 
 def test_every_analyse_output_has_the_umask_mode(trimmed_json, tmp_path):
