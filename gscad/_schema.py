@@ -335,6 +335,7 @@ def load(path: str | Path, schema: Schema, build: Callable[[dict], Any] | None =
 #   grid nodes/uv: NaN (null) where there is no node; the reader checks every node whose status is a
 #     valid code (OK, GUIDE) is finite. Everything else (bars, supports, models, cutting lists): finite.
 #   model support_tangents: null where the support is pinned (no imposed direction).
+#   model support_normals: null where the clamp's section normal is not given (the default frame).
 _FIN = dict(kind="number")
 _IDX = dict(kind="array", dtype="int")
 N_STATUS = 9  # NodeStatus codes 0..8 (gscad.compass.grid)
@@ -443,6 +444,9 @@ STRUCTURAL_MODEL = Schema("gscad.structural_model", {
     "support_kinds": F("list", item=F("str"), length="s"),
     "support_targets": F("array", ("s", 3)),
     "support_tangents": F("array", ("s", 3), nan=True),
+    "support_normals": F("array", ("s", 3), nan=True, required=False),
+    "support_rotations": F("array", ("s", 3), required=False),
+    "support_springs": F("array", ("s", 6), lo=0, required=False),
     "rest_lengths": F("array", (None,), lo=1e-15),
     "reference": F("array", ("n", 3)),
     "crossings": F("array", (None,), "int", lo=0, hi="n"),

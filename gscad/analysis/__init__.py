@@ -21,12 +21,12 @@ from gscad.analysis.loads import (
     snow_cases, tributary, wind_cases,
 )
 from gscad.analysis.match import MatchResult, ShapeMatch, match_shape
-from gscad.analysis.model import FreePart, StructuralModel, restraint_code
+from gscad.analysis.model import FreePart, StructuralModel, Support, restraint_code
 from gscad.analysis.relax import ErectedShape, relax, self_weight_forces
 from gscad.analysis.stability import Stability, tangent_stability
 
 __all__ = [
-    "StructuralModel", "FreePart", "restraint_code",
+    "StructuralModel", "Support", "FreePart", "restraint_code",
     "ErectedShape", "relax", "self_weight_forces", "Stability", "tangent_stability",
     "Frame", "FrameResult", "BucklingResult", "build_frame", "linear", "buckling", "line_pressure",
     "LoadCase", "Combination", "LoadSet", "eurocode_loads", "self_weight_case", "snow_cases", "wind_cases",

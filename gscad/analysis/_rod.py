@@ -7,7 +7,10 @@ Energy (Bergou et al. 2008, discrete elastic rods, isotropic and straight at res
 
 with W = l0_prev + l0_next at an interior vertex of a member. A clamped member end adds a vertex
 whose incoming edge is the imposed tangent t0 and W = l0 of the first element (the half segment it
-represents). The bending moment at a vertex is M = 2 EI |kb| / W. The forces are the exact gradient
+represents). A rotational spring k about a clamp-frame axis a ⟂ t0 acts in series with that half segment:
+the clamp term is sum_a w_a (kb·a)², a in (n, g), w_a = k_eff/2, 1/k_eff = W/(2EI) + 1/k (the rigid clamp,
+k = inf: w = EI/W). A translational spring at a support adds k/2 (x - target)² per axis. The bending
+moment at a vertex is M = 2 EI |kb| / W. The forces are the exact gradient
 (written with +, ×, ÷ and sqrt only, so that the complex-step derivative of the gradient gives the
 exact Hessian, Martins et al. 2003). For an isotropic bar straight at rest whose twist nothing holds at
 two places (ball-joint crossings, pinned or free ends, at most one clamp) the torque is zero at
@@ -71,6 +74,17 @@ def bend_terms(e0, e1, w):
     return dE0, dE1, kb
 
 
+def clamp_axis_terms(t0, e1, p):
+    """The component s = kb·a = 2 e1·p / (|t0||e1| + t0·e1) of the clamp's curvature binormal along an axis
+    a ⟂ t0, with p = a × t0 (c, 3), and ds/de1 (c, 3); t0 (c, 3) fixed, e1 (c, 3) the first edge."""
+    n0 = np.sqrt(_dot(t0, t0))
+    n1 = np.sqrt(_dot(e1, e1))
+    D = n0 * n1 + _dot(t0, e1)
+    s = 2.0 * _dot(e1, p) / D
+    ds = 2.0 * p / D[:, None] - (s / D)[:, None] * ((n0 / n1)[:, None] * e1 + t0)
+    return s, ds
+
+
 def bend_energy(e0, e1, w):
     n0 = np.sqrt(_dot(e0, e0))
     n1 = np.sqrt(_dot(e1, e1))
@@ -102,12 +116,18 @@ class RodSystem:
     cn0: np.ndarray  # (c,) clamp: support node
     cn1: np.ndarray  # (c,) its neighbour
     ct: np.ndarray  # (c,3) imposed tangent, away from the support
-    cw: np.ndarray
+    cw: np.ndarray  # (c,) weight w_g of the clamp term (EI / W when rigid about g)
     cEI: np.ndarray
     cW: np.ndarray
     fixed: np.ndarray  # (n,3) bool
     scatter: sp.csr_matrix  # (n, 2e + 3t + 2c)
     elem_vertex: np.ndarray  # (E_model, 2) moment slot of each model element end (-1 none)
+    cdw: np.ndarray | None = None  # (c,) w_n - w_g (rotational springs of unequal stiffness), or None
+    cp: np.ndarray | None = None  # (c, 3) n × t0 of each clamp (with cdw)
+    kn: np.ndarray | None = None  # (p,) node of each translational spring
+    kd: np.ndarray | None = None  # (p,) its axis 0..2
+    kk: np.ndarray | None = None  # (p,) its stiffness, N/m
+    ka: np.ndarray | None = None  # (p,) its anchor coordinate (the support target), m
 
     @classmethod
     def build(cls, model: StructuralModel, include_bracing: bool = False) -> "RodSystem":
@@ -164,8 +184,8 @@ class RodSystem:
                 t_counter += ne - 1
         assert t_counter == nt_base
         # clamped ends
-        cn0, cn1, ct, cW, cEI = [], [], [], [], []
-        restr = model.restraints()
+        cn0, cn1, ct, cW, cEI, cs = [], [], [], [], [], []
+        restr = model.rigid_restraints()
         for s, (node, kind) in enumerate(zip(model.supports, model.support_kinds)):
             if not restr[node, 3:].all():
                 continue
@@ -184,6 +204,7 @@ class RodSystem:
                         t = d / np.linalg.norm(d)
                     cn0.append(node); cn1.append(nb); ct.append(t / np.linalg.norm(t))
                     cW.append(model.rest_lengths[j]); cEI.append(E * model.member_section(k).I)
+                    cs.append((s, j))
                     vert_of_elem[j, 0 if end == 0 else 1] = nt_base + len(cn0) - 1
         ep = np.concatenate(ep); eq = np.concatenate(eq); elem = np.concatenate(elem)
         th, ti, tj = (np.asarray(a, dtype=np.int64) for a in (th, ti, tj))
@@ -195,10 +216,29 @@ class RodSystem:
         fixed[:] = restr[:, :3]
         rows = np.concatenate([ep, eq, th, ti, tj, cn0, cn1])
         scatter = sp.csr_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(n, len(rows)))
+        cw = cEI / cW if len(cW) else cW
+        cdw = cp = None
+        rot = model.support_rotations
+        ksp = model.support_springs
+        if any(np.any(rot[s, 1:] != 0) or np.any(ksp[s, 4:] > 0) for s, _ in cs):
+            # a tilted clamp or rotational springs: the clamp frame (t, n, g) of the twisting rods
+            from gscad.analysis._twist import clamp_frames
+
+            frm = clamp_frames(model, np.array([s for s, _ in cs]), np.array([j for _, j in cs]), ct, ep, eq, elem)
+            ct, nrm = frm[:, 0], frm[:, 1]
+            kr = ksp[[s for s, _ in cs]]
+            with np.errstate(divide="ignore"):
+                wn = np.where(kr[:, 4] > 0, 0.5 / (0.5 / cw + 1.0 / kr[:, 4]), cw)
+                wg = np.where(kr[:, 5] > 0, 0.5 / (0.5 / cw + 1.0 / kr[:, 5]), cw)
+            cw, cdw, cp = wg, wn - wg, np.cross(nrm, ct)
+        kn, kd = np.nonzero(ksp[:, :3] > 0)
+        spring = {}
+        if len(kn):
+            spring = dict(kn=model.supports[kn], kd=kd, kk=ksp[kn, kd], ka=model.support_targets[kn, kd])
         return cls(n=n, ep=ep, eq=eq, elem=elem, l0=model.rest_lengths[elem], EA=E * A[elem],
                    th=th, ti=ti, tj=tj, tw=tEI / tW, tEI=tEI, tW=tW, cn0=cn0, cn1=cn1, ct=ct,
-                   cw=cEI / cW if len(cW) else cW, cEI=cEI, cW=cW, fixed=fixed, scatter=scatter,
-                   elem_vertex=vert_of_elem)
+                   cw=cw, cEI=cEI, cW=cW, fixed=fixed, scatter=scatter,
+                   elem_vertex=vert_of_elem, cdw=cdw, cp=cp, **spring)
 
     # ------------------------------------------------------------------ evaluation
     def gradient(self, x: np.ndarray):
@@ -208,25 +248,54 @@ class RodSystem:
         parts = [gp, gq, -dE0, dE0 - dE1, dE1]
         kbs = [kb]
         if len(self.cn0):
-            e1 = x[self.cn1] - x[self.cn0]
-            c0, c1, kc = bend_terms(np.broadcast_to(self.ct, e1.shape).astype(e1.dtype), e1, self.cw)
+            c1, kc = self._clamp(x[self.cn1] - x[self.cn0])
             parts += [-c1, c1]
             kbs.append(kc)
         g = self.scatter @ np.concatenate(parts)
+        if self.kn is not None:
+            g[self.kn, self.kd] += self.kk * (x[self.kn, self.kd] - self.ka)
         return g, N, np.concatenate(kbs)
+
+    def _clamp(self, e1):
+        """dE/de1 (c, 3) of the clamp terms at the first edges e1 (c, 3) (complex-safe), and their curvature
+        binormals kb (c, 3)."""
+        t0 = np.broadcast_to(self.ct, e1.shape).astype(e1.dtype)
+        _, c1, kc = bend_terms(t0, e1, self.cw)
+        if self.cdw is not None:
+            sn, ds = clamp_axis_terms(t0, e1, self.cp)
+            c1 = c1 + (2.0 * self.cdw * sn)[:, None] * ds
+        return c1, kc
+
+    def spring_reactions(self, x: np.ndarray) -> np.ndarray:
+        """(n, 3) forces of the translational springs on the structure, -k (x - target), N."""
+        out = np.zeros((self.n, 3))
+        if self.kn is not None:
+            out[self.kn, self.kd] = -self.kk * (x[self.kn, self.kd] - self.ka)
+        return out
 
     def energy(self, x: np.ndarray) -> float:
         e = axial_energy(x[self.ep], x[self.eq], self.l0, self.EA).sum()
         e += bend_energy(x[self.ti] - x[self.th], x[self.tj] - x[self.ti], self.tw).sum()
         if len(self.cn0):
-            e += bend_energy(self.ct, x[self.cn1] - x[self.cn0], self.cw).sum()
+            e1 = x[self.cn1] - x[self.cn0]
+            e += bend_energy(self.ct, e1, self.cw).sum()
+            if self.cdw is not None:
+                e += (self.cdw * clamp_axis_terms(np.broadcast_to(self.ct, e1.shape), e1, self.cp)[0] ** 2).sum()
+        if self.kn is not None:
+            e += 0.5 * (self.kk * (x[self.kn, self.kd] - self.ka) ** 2).sum()
         return float(e)
 
     def vertex_moments(self, kb: np.ndarray) -> np.ndarray:
         """Bending moment magnitude (t+c,) at every vertex, N·m: M = 2 EI |kb| / W."""
         EI = np.concatenate([self.tEI, self.cEI])
         W = np.concatenate([self.tW, self.cW])
-        return 2.0 * EI * np.sqrt(np.sum(kb * kb, axis=1)) / W
+        M = 2.0 * EI * np.sqrt(np.sum(kb * kb, axis=1)) / W
+        if self.cdw is not None:  # clamps with rotational springs: M = 2 (w_g kb + (w_n - w_g)(kb·n) n)
+            kc = kb[len(self.tEI):]
+            nrm = _cross(self.ct, self.cp)
+            mc = 2.0 * (self.cw[:, None] * kc + (self.cdw * _dot(kc, nrm))[:, None] * nrm)
+            M[len(self.tEI):] = np.sqrt(_dot(mc, mc))
+        return M
 
     def masses(self, x: np.ndarray, N: np.ndarray, safety: float = 2.0) -> np.ndarray:
         """Fictitious nodal masses (n,) for a unit time step (Barnes, with the bending term 4EI/l³)."""
@@ -238,6 +307,8 @@ class RodSystem:
             EI_e[:] = np.max(self.tEI)
         k = self.EA / self.l0 + np.abs(N) / ln + 4.0 * EI_e / ln**3
         m = np.bincount(self.ep, k, self.n) + np.bincount(self.eq, k, self.n)
+        if self.kn is not None:
+            m += np.bincount(self.kn, self.kk, self.n)
         m = safety * 0.5 * m
         m[m == 0] = 1.0
         return m
@@ -277,10 +348,12 @@ class RodSystem:
             stencil(np.stack([self.th, self.ti, self.tj], axis=1), g_bend)
         if len(self.cn0):
             def g_clamp(X):
-                e1 = X[:, 1] - X[:, 0]
-                _, c1, _ = bend_terms(np.broadcast_to(self.ct, e1.shape).astype(complex), e1, self.cw)
+                c1, _ = self._clamp(X[:, 1] - X[:, 0])
                 return np.stack([-c1, c1], axis=1)
             stencil(np.stack([self.cn0, self.cn1], axis=1), g_clamp)
+        if self.kn is not None:
+            dofs.append((3 * self.kn + self.kd)[:, None])
+            vals.append(np.asarray(self.kk, dtype=float))
         size = 3 * self.n
         if getattr(self, "_pattern", None) is None:
             r = np.concatenate([np.repeat(d, d.shape[1], axis=1).ravel() for d in dofs])

@@ -197,6 +197,87 @@ def end_restraints(code, tangent) -> tuple[bool, bool]:
     return bend, twist
 
 
+def _rotate(v, axis, angle):
+    """Rodrigues rotation of the rows of v (c, 3) about unit axes (c, 3) by angles (c,), rad."""
+    c, sn = np.cos(angle)[:, None], np.sin(angle)[:, None]
+    return v * c + _cross(axis, v) * sn + axis * (_dot(axis, v)[:, None] * (1.0 - c))
+
+
+def tilt_frames(t, nrm, rot):
+    """Clamp frames (t, n) (c, 3) tilted by the rotation vector r_n n + r_g g (g = t × n), rot (c, 3) =
+    (r_t, r_n, r_g) rad (r_t, the turn about the tangent, is applied by the erection's steps)."""
+    g = _cross(t, nrm)
+    rv = rot[:, 1:2] * nrm + rot[:, 2:3] * g
+    ang = np.sqrt(_dot(rv, rv))
+    tilt = ang > 0
+    if not tilt.any():
+        return t, nrm
+    ax = np.where(tilt[:, None], rv / np.where(tilt, ang, 1.0)[:, None], 0.0)
+    return _rotate(t, ax, ang), _rotate(nrm, ax, ang)
+
+
+def clamp_frames(model: StructuralModel, sup: np.ndarray, el: np.ndarray, ct: np.ndarray, ep, eq, elem):
+    """(c, 2, 3) tilted clamp frames (t, n) of clamps at supports ``sup`` (c,) on model elements ``el`` (c,),
+    tangents ``ct`` (c, 3) away from the support; the 3-DOF rods' edges ``ep, eq, elem``. n: the support's
+    section normal, else the element's start director at the model's geometry (initial_directors) turned
+    onto the clamp tangent, as the twisting rods do."""
+    nrm = model.support_normals[sup].copy()
+    missing = ~np.all(np.isfinite(nrm), axis=1)
+    if missing.any():
+        x = model.nodes
+        d1 = initial_directors(model, x, ep, eq, elem)
+        pos = np.searchsorted(elem, el[missing])  # the edges are in model element order
+        te = x[eq[pos]] - x[ep[pos]]
+        te /= np.linalg.norm(te, axis=1)[:, None]
+        tg = ct[missing] * np.sign(_dot(te, ct[missing]))[:, None]
+        nrm[missing] = transport(d1[pos], te, tg)
+    nrm -= ct * _dot(nrm, ct)[:, None]
+    nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+    t2, n2 = tilt_frames(ct, nrm, model.support_rotations[sup])
+    return np.stack([t2, n2], axis=1)
+
+
+def _series(stiff, W, k):
+    """Vertex weight (v,) in series with rotational springs k (v,) (0: rigid): the vertex's rotational
+    stiffness 2 B / W and the spring k add as compliances."""
+    with np.errstate(divide="ignore"):
+        return np.where(k > 0, 0.5 * W / (0.5 * W / np.where(stiff > 0, stiff, 1.0) + 1.0 / np.where(k > 0, k, 1.0)),
+                        stiff) * (stiff > 0)
+
+
+def _support_frames(model, ghosts, tg, dg, d1s, t_s, elem, align):
+    """The ghosts' tangents and directors (g, 3) with the supports' given section normals and tilts; with
+    ``align``, the start directors (e, 3) of a member clamped with a given normal turned about the
+    elements' tangents so that its section starts in the clamp's orientation (its first such clamp)."""
+    sg = np.array([gh[8] for gh in ghosts], dtype=np.int64)
+    sgn = np.array([1.0 if gh[1] == 0 else -1.0 for gh in ghosts])[:, None]
+    given = np.all(np.isfinite(model.support_normals[sg]), axis=1)
+    tilted = np.any(model.support_rotations[sg, 1:] != 0, axis=1)
+    if not (given.any() or tilted.any()):
+        return tg, dg, d1s
+    dg = dg.copy()
+    nv = model.support_normals[sg[given]]
+    nv = nv - tg[given] * _dot(nv, tg[given])[:, None]
+    dg[given] = nv / np.linalg.norm(nv, axis=1)[:, None]
+    t2, n2 = tilt_frames(sgn * tg, dg, model.support_rotations[sg])
+    tg, dg = sgn * t2, n2
+    if align and given.any():
+        d1s = d1s.copy()
+        em = model.element_member[elem]
+        done = set()
+        for g in np.flatnonzero(given):
+            edge = ghosts[g][0]
+            if em[edge] in done:
+                continue
+            done.add(em[edge])
+            t = t_s[edge:edge + 1]
+            want = transport(dg[g:g + 1], tg[g:g + 1], t)
+            ang = _angle(_dot(_cross(d1s[edge:edge + 1], want), t), _dot(d1s[edge:edge + 1], want))
+            idx = np.flatnonzero(em == em[edge])
+            d1s[idx] = _rotate(d1s[idx], t_s[idx], np.full(len(idx), ang[0]))
+    return tg, dg, d1s
+
+
 def _end_tangent(model, node, nb, s, x):
     t = model.support_tangents[s]
     if not np.all(np.isfinite(t)):
@@ -215,6 +296,9 @@ def needs_torsion(model: StructuralModel, include_bracing: bool = False) -> str:
         if abs(sec.I_n - sec.I_g) > 1e-12 * sec.I:
             return f"member {k} has an anisotropic section (I_n != I_g)"
     restr = model.restraints()
+    turned = np.flatnonzero(model.support_rotations[:, 0] != 0)
+    if len(turned):
+        return f"support {int(turned[0])} has an imposed rotation about its tangent"
     sup = {int(nd): s for s, nd in enumerate(model.supports)}
     for k in active:
         mb = model.members[k]
@@ -275,6 +359,10 @@ class TwistSystem:
     inc: sp.csr_matrix  # (n, e) +1 at eq, -1 at ep
     vscatter: sp.csr_matrix  # (e + g, 2v) vertex side -> edge
     d1_start: np.ndarray  # (e, 3) initial material directors
+    kn: np.ndarray | None = None  # (p,) node of each translational support spring (see RodSystem)
+    kd: np.ndarray | None = None  # (p,) its axis 0..2
+    kk: np.ndarray | None = None  # (p,) its stiffness, N/m
+    ka: np.ndarray | None = None  # (p,) its anchor coordinate, m
 
     @property
     def e(self) -> int:
@@ -291,9 +379,9 @@ class TwistSystem:
         if not active:
             raise InputError("the model has no bar to relax (only bracing): add bars")
         starts = np.concatenate([[0], np.cumsum([len(mb) - 1 for mb in model.members])])
-        restr = model.restraints()
+        restr = model.rigid_restraints()
         sup = {int(nd): s for s, nd in enumerate(model.supports)}
-        rot = np.zeros(len(model.supports)) if support_rotations is None else support_rotations
+        rot = model.support_rotations[:, 0] + (0.0 if support_rotations is None else support_rotations)
         ep, eq, elem, B1e, B2e, GJe, EAe = [], [], [], [], [], [], []
         V = {k: [] for k in ("v0", "v1", "h", "i", "j", "B1", "B2", "GJ")}
         ghosts = []  # (edge, end, tangent, bend, twist, rotation)
@@ -328,14 +416,14 @@ class TwistSystem:
                     if bend or twist:
                         ghosts.append((ids[0] if end == 0 else ids[-1], end, ct if end == 0 else -ct,
                                        b1 if bend else 0.0, b2 if bend else 0.0, gj if twist else 0.0,
-                                       float(rot[s]) if end == 0 else -float(rot[s]), int(mb[nb])))
+                                       float(rot[s]) if end == 0 else -float(rot[s]), int(mb[nb]), s))
             ne_tot += ne
         ep = np.concatenate(ep); eq = np.concatenate(eq); elem = np.concatenate(elem)
         e = len(ep)
         straight = rest_shape != "start"
         l0 = model.rest_lengths[elem] if straight else np.linalg.norm(x0[eq] - x0[ep], axis=1)
         # ghost vertices
-        for g, (edge, end, tgv, b1, b2, gj, _r, nb) in enumerate(ghosts):
+        for g, (edge, end, tgv, b1, b2, gj, _r, nb, _s) in enumerate(ghosts):
             if end == 0:
                 V["v0"].append(e + g); V["v1"].append(edge); V["h"].append(n); V["i"].append(ep[edge])
                 V["j"].append(eq[edge])
@@ -372,6 +460,14 @@ class TwistSystem:
             tm = (xm[eq] - xm[ep]) / np.linalg.norm(xm[eq] - xm[ep], axis=1)[:, None]
             dg = transport(d1m[eg], tm[eg], tg)
             dg /= np.linalg.norm(dg, axis=1)[:, None]
+            tg, dg, d1s = _support_frames(model, ghosts, tg, dg, d1s, t_s, elem, directors is None)
+            gv = np.flatnonzero((v0 >= e) | (v1 >= e))  # the ghost vertices, in ghost order
+            kr = model.support_springs[[gh[8] for gh in ghosts]]
+            B1, B2, GJ = (np.asarray(V[k], dtype=float) for k in ("B1", "B2", "GJ"))
+            B1[gv] = _series(B1[gv], W[gv], kr[:, 5])  # E I_n: bending in the (t, n) plane, about g
+            B2[gv] = _series(B2[gv], W[gv], kr[:, 4])
+            GJ[gv] = _series(GJ[gv], W[gv], kr[:, 3])
+            V["B1"], V["B2"], V["GJ"] = B1, B2, GJ
         ghost_rot = np.array([gh[6] for gh in ghosts], dtype=float)
         fixed = restr[:, :3].copy()
         ar = np.arange(e)
@@ -391,6 +487,10 @@ class TwistSystem:
                    B2=np.asarray(V["B2"], dtype=float), GJ=np.asarray(V["GJ"], dtype=float),
                    wbar=np.zeros((nv, 4)), mbar=np.zeros(nv), fixed=fixed, elem_vertex=evert, inc=inc,
                    vscatter=vscatter, d1_start=d1s)
+        kn, kd = np.nonzero(model.support_springs[:, :3] > 0)
+        if len(kn):
+            sysm.kn, sysm.kd = model.supports[kn], kd
+            sysm.kk, sysm.ka = model.support_springs[kn, kd], model.support_targets[kn, kd]
         if not straight:  # the start geometry is stress-free: its curvatures and twists are the rest values
             st = sysm.initial_state(x0)
             _, info = sysm._vertices(sysm._edge_frames(st), st, grad=False)
@@ -451,13 +551,26 @@ class TwistSystem:
         ln, t = F[0][:e], F[1][:e]
         N = self.EA * (ln - self.l0) / self.l0
         gd = gd + _col(N) * t
-        return self.inc @ gd, gth, N, info
+        gx = self.inc @ gd
+        if self.kn is not None:
+            gx[self.kn, self.kd] += self.kk * (st.x[self.kn, self.kd] - self.ka)
+        return gx, gth, N, info
+
+    def spring_reactions(self, x: np.ndarray) -> np.ndarray:
+        """(n, 3) forces of the translational support springs on the structure, -k (x - target), N."""
+        out = np.zeros((self.n, 3))
+        if self.kn is not None:
+            out[self.kn, self.kd] = -self.kk * (x[self.kn, self.kd] - self.ka)
+        return out
 
     def energy(self, st: TwistState, x=None, theta=None) -> float:
         x = st.x if x is None else x
         Fth = self._edge_frames(st, x, theta)
         ev, _ = self._vertices(Fth, st, grad=False)
-        return float(axial_energy(x[self.ep], x[self.eq], self.l0, self.EA).sum() + ev.sum())
+        e = axial_energy(x[self.ep], x[self.eq], self.l0, self.EA).sum() + ev.sum()
+        if self.kn is not None:
+            e += 0.5 * (self.kk * (x[self.kn, self.kd] - self.ka) ** 2).sum()
+        return float(e)
 
     def masses(self, st: TwistState, N: np.ndarray, info, safety: float = 2.0):
         """Fictitious masses for a unit time step: (n,) translational, (e,) rotational (Gershgorin bounds)."""
@@ -477,6 +590,8 @@ class TwistSystem:
         kt_e = np.bincount(rows, np.r_[kt + 3 * kx, kt + 3 * kx], len(lv))[: self.e]
         k = self.EA / self.l0 + np.abs(N) / ln + 4.0 * self.EImax / ln**3
         m = np.bincount(self.ep, k, self.n) + np.bincount(self.eq, k, self.n)
+        if self.kn is not None:
+            m += np.bincount(self.kn, self.kk, self.n)
         kxn = kx / lmin**2
         for nodes in (self.vh, self.vi, self.vj):
             m += np.bincount(nodes, kxn, self.n + 1)[: self.n]
@@ -545,6 +660,8 @@ class TwistSystem:
             ndof = np.where(nd[:, :, None] < n, 3 * nd[:, :, None] + np.arange(3), -1).reshape(nv, 9)
             tdof = np.stack([np.where(g0, -1, 3 * n + self.v0), np.where(g1, -1, 3 * n + self.v1)], axis=1)
             add(np.hstack([ndof, tdof]), H)
+        if self.kn is not None:
+            add((3 * self.kn + self.kd)[:, None], np.asarray(self.kk, dtype=float))
         r = np.concatenate(rows); c = np.concatenate(cols); v = np.concatenate(vals)
         K = sp.coo_matrix((v, (r, c)), shape=(3 * n + e, 3 * n + e)).tocsr()
         return 0.5 * (K + K.T) if symmetrize else K

@@ -511,7 +511,7 @@ def _result_twist(model, sysm, st, fext, medge, fixed, converged, message, itera
     active[el] = True
     allowable = model.material.allowable(term)  # type: ignore[arg-type]
     fm = _moment_forces(sysm, st, medge)[0] if medge is not None else 0.0
-    reactions = np.where(fixed, gx - fext - fm, 0.0)
+    reactions = np.where(fixed, gx - fext - fm, 0.0) + sysm.spring_reactions(st.x)
     x = st.x
     return ErectedShape(nodes=x.copy(), converged=bool(converged), message=message,
                         iterations=int(iterations), residual=float(res), tolerance=float(tol),

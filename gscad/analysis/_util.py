@@ -117,7 +117,9 @@ def prune_model(model, corners: bool = False, free: bool = False):
         nodes=model.nodes[used], members=[new[mb] for mb in members], kinds=kinds, families=np.array(fams),
         section=model.section, material=model.material, supports=new[model.supports[keep_s]],
         support_kinds=[model.support_kinds[i] for i in keep_s], support_targets=model.support_targets[keep_s],
-        support_tangents=model.support_tangents[keep_s], rest_lengths=np.concatenate(rest),
+        support_tangents=model.support_tangents[keep_s], support_normals=model.support_normals[keep_s],
+        support_rotations=model.support_rotations[keep_s], support_springs=model.support_springs[keep_s],
+        rest_lengths=np.concatenate(rest),
         reference=model.reference[used], crossings=new[np.flatnonzero(touch >= 2)],
         eccentricity=model.eccentricity, brace_section=model.brace_section, panels=new[panels],
         names=None if model.names is None else [model.names[k] for k, a in enumerate(alive) if a])

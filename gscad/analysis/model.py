@@ -23,7 +23,7 @@ from gscad.analysis._util import merge_points, nearest_nodes, write_json_atomic
 from gscad.errors import InputError
 from gscad.materials import Material, Section, section_from_dict
 
-__all__ = ["StructuralModel", "FreePart", "SUPPORT_KINDS", "restraint_code"]
+__all__ = ["StructuralModel", "Support", "FreePart", "SUPPORT_KINDS", "restraint_code"]
 
 SUPPORT_KINDS = ("pinned", "clamped")
 _DOF_NAMES = ("x", "y", "z", "xx", "yy", "zz")
@@ -51,6 +51,71 @@ def restraint_code(kind: str) -> tuple[bool, bool, bool, bool, bool, bool]:
         else:
             raise InputError(f"support kind {kind!r} must be 'pinned', 'clamped' or a code of x y z xx yy zz")
     return tuple(flags)  # type: ignore[return-value]
+
+
+def _vec3(name: str, value, default=None) -> np.ndarray | None:
+    if value is None:
+        return default
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InputError(f"{name} must be 3 finite numbers, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Support:
+    """A support as built: where it is and what it holds.
+
+    Attributes:
+        at: the supported node: its index in the model, or a point (3,) m (the nearest node, within
+            1 mm; in ``from_members``, the polylines' points).
+        holds: ``"pinned"`` (x y z), ``"clamped"`` (all six) or a restraint code (see restraint_code),
+            global axes.
+        target: (3,) m — where the support is moved to by the erection (default: where it is).
+        tangent: (3,) — the bar direction held by a clamp, pointing along the bar away from the support
+            (default: the direction of the first segment).
+        normal: (3,) — the section's n axis held by a clamp (⟂ tangent; default: the net's normal, as the
+            twisting rods start, turned onto the tangent). Only the twisting rods use it.
+        rotations: (3,) rad — rotations imposed on the clamp frame (tangent t, normal n, g = t × n), as a
+            tilt by the rotation vector r_n n + r_g g (which turns the tangent, at once), then a turn r_t
+            about the tilted tangent (applied in the erection's steps, twisting rods only).
+        springs: (3,) N/m — translational springs along global x y z. A spring > 0 holds its direction
+            elastically (the energy k/2 (x - target)², whatever ``holds`` says); 0: rigid if ``holds``
+            holds it, else free.
+        rotational_springs: (3,) N·m/rad — springs about the clamp frame's (t, n, g) axes, in series
+            with the bar (a clamp only: ``holds`` must hold the three rotations); 0: rigid.
+    """
+
+    at: int | Sequence[float]
+    holds: str = "pinned"
+    target: Sequence[float] | None = None
+    tangent: Sequence[float] | None = None
+    normal: Sequence[float] | None = None
+    rotations: Sequence[float] = (0.0, 0.0, 0.0)
+    springs: Sequence[float] = (0.0, 0.0, 0.0)
+    rotational_springs: Sequence[float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        code = restraint_code(self.holds)
+        if isinstance(self.at, (int, np.integer)):
+            if int(self.at) < 0:
+                raise InputError(f"Support.at {self.at} must be a node index >= 0 or a point")
+            object.__setattr__(self, "at", int(self.at))
+        else:
+            object.__setattr__(self, "at", tuple(_vec3("Support.at", self.at).tolist()))
+        for name in ("target", "tangent", "normal", "rotations", "springs", "rotational_springs"):
+            v = _vec3(f"Support.{name}", getattr(self, name))
+            if v is not None and name in ("springs", "rotational_springs") and np.any(v < 0):
+                raise InputError(f"Support.{name} {v.tolist()} must be >= 0 (0: no spring)")
+            if v is not None and name in ("tangent", "normal"):
+                if not np.linalg.norm(v) > 0:
+                    raise InputError(f"Support.{name} must not be the zero vector")
+                v = v / np.linalg.norm(v)
+            object.__setattr__(self, name, None if v is None else tuple(v.tolist()))
+        clamp_only = (self.normal is not None or any(self.rotations) or any(self.rotational_springs))
+        if clamp_only and not all(code[3:]):
+            raise InputError(f"a support with a section normal, imposed rotations or rotational springs must "
+                             f"hold the three rotations: give holds='clamped' (not {self.holds!r})")
 
 
 def _array(name: str, value, shape_tail: tuple[int, ...], dtype=float) -> np.ndarray:
@@ -88,6 +153,15 @@ class StructuralModel:
             cells cut by the outline, between the last nodes and the supports) repeats its last
             corner: ``(a, b, c, c)``.
         names: one name per member (e.g. the grid's ``bar_i012_003``); None: ``member <k>``.
+        support_normals: (s, 3) float — section n axis held at a clamp (⟂ its tangent; NaN: the default,
+            the net's normal turned onto the tangent).
+        support_rotations: (s, 3) float, rad — rotations imposed on the clamp frames about (t, n, g), see
+            Support.rotations (default 0).
+        support_springs: (s, 6) float — springs kx ky kz (N/m, global axes) and k_t k_n k_g (N·m/rad, the
+            clamp frame), see Support (0: none; default 0).
+
+    ``supports`` may also be given as a list of :class:`Support` (then leave support_kinds,
+    support_targets, support_tangents and the three arrays above out, or None): they fill the arrays.
     """
 
     nodes: np.ndarray
@@ -97,9 +171,9 @@ class StructuralModel:
     section: Section
     material: Material
     supports: np.ndarray
-    support_kinds: list[str]
-    support_targets: np.ndarray
-    support_tangents: np.ndarray
+    support_kinds: list[str] | None
+    support_targets: np.ndarray | None
+    support_tangents: np.ndarray | None
     rest_lengths: np.ndarray
     reference: np.ndarray
     crossings: np.ndarray
@@ -107,6 +181,9 @@ class StructuralModel:
     brace_section: Section | None = None
     panels: np.ndarray | None = None
     names: list[str] | None = None
+    support_normals: np.ndarray | None = None
+    support_rotations: np.ndarray | None = None
+    support_springs: np.ndarray | None = None
     elements: np.ndarray = field(init=False, repr=False)
     element_member: np.ndarray = field(init=False, repr=False)
 
@@ -134,6 +211,8 @@ class StructuralModel:
             raise InputError("brace_section must be a gscad Tube or Rectangle")
         if not isinstance(self.material, Material):
             raise InputError("material must be a gscad Material")
+        if len(self.supports) and all(isinstance(sp, Support) for sp in self.supports):
+            self._from_specs(list(self.supports))
         self.supports = np.asarray(self.supports, dtype=np.int64).reshape(-1)
         s = len(self.supports)
         if s and (self.supports.min() < 0 or self.supports.max() >= n):
@@ -149,6 +228,7 @@ class StructuralModel:
         if not np.all(np.isfinite(self.support_targets)):
             raise InputError("support_targets contains NaN: give a point for every support")
         self.support_tangents = np.asarray(self.support_tangents, dtype=float).reshape(s, 3)
+        self._check_support_frames()
         self.reference = _array("reference", self.reference, (3,))
         if self.reference.shape != self.nodes.shape:
             raise InputError("reference must have the same shape as nodes")
@@ -176,6 +256,69 @@ class StructuralModel:
             raise InputError("an element joins a node to itself: remove repeated points from the polylines")
         if not np.all(np.isfinite(self.rest_lengths)) or np.any(self.rest_lengths <= 0):
             raise InputError("every rest length must be > 0: remove zero-length segments from the polylines")
+
+    def _from_specs(self, specs: list[Support]) -> None:
+        """Fill supports and the support arrays from Support objects."""
+        if any(getattr(self, nm) is not None for nm in ("support_kinds", "support_targets", "support_tangents",
+                                                         "support_normals", "support_rotations", "support_springs")):
+            raise InputError("give supports as a list of Support or as arrays (support_kinds, support_targets, "
+                             "...), not both")
+        nodes = np.asarray(self.nodes, dtype=float).reshape(-1, 3)
+        idx = []
+        for sp in specs:
+            if isinstance(sp.at, (int, np.integer)):
+                idx.append(int(sp.at))
+            else:
+                idx.append(int(nearest_nodes(nodes, np.asarray(sp.at).reshape(1, 3), 1e-3, "support")[0]))
+        nan = np.full(3, np.nan)
+        self.supports = np.array(idx, dtype=np.int64)
+        self.support_kinds = [sp.holds for sp in specs]
+        self.support_targets = np.array([nodes[i] if sp.target is None else sp.target for i, sp in zip(idx, specs)],
+                                        dtype=float).reshape(-1, 3)
+        self.support_tangents = np.array([nan if sp.tangent is None else sp.tangent for sp in specs]).reshape(-1, 3)
+        self.support_normals = np.array([nan if sp.normal is None else sp.normal for sp in specs]).reshape(-1, 3)
+        self.support_rotations = np.array([sp.rotations for sp in specs], dtype=float).reshape(-1, 3)
+        self.support_springs = np.array([np.r_[sp.springs, sp.rotational_springs] for sp in specs],
+                                        dtype=float).reshape(-1, 6)
+
+    def _check_support_frames(self) -> None:
+        """Validate support_normals / support_rotations / support_springs (defaults where None)."""
+        s = len(self.supports)
+        self.support_normals = (np.full((s, 3), np.nan) if self.support_normals is None
+                                else np.asarray(self.support_normals, dtype=float).reshape(s, 3))
+        self.support_rotations = (np.zeros((s, 3)) if self.support_rotations is None
+                                  else np.asarray(self.support_rotations, dtype=float).reshape(s, 3))
+        self.support_springs = (np.zeros((s, 6)) if self.support_springs is None
+                                else np.asarray(self.support_springs, dtype=float).reshape(s, 6))
+        if not (np.all(np.isfinite(self.support_rotations)) and np.all(np.isfinite(self.support_springs))):
+            raise InputError("support_rotations and support_springs must be finite")
+        if np.any(self.support_springs < 0):
+            raise InputError("support_springs must be >= 0 (0: no spring)")
+        for k in range(s):
+            code = restraint_code(self.support_kinds[k])
+            where = f"support {k} (node {int(self.supports[k])})"
+            has_n = bool(np.all(np.isfinite(self.support_normals[k])))
+            if (has_n or np.any(self.support_rotations[k] != 0) or np.any(self.support_springs[k, 3:] > 0)) \
+                    and not all(code[3:]):
+                raise InputError(f"{where}: a section normal, imposed rotations or rotational springs need a "
+                                 f"clamp: give kind 'clamped' (not {self.support_kinds[k]!r})")
+            t = self.support_tangents[k]
+            if has_n and np.all(np.isfinite(t)):
+                nv = self.support_normals[k]
+                if abs(float(nv @ t)) > 1e-6 * np.linalg.norm(nv) * np.linalg.norm(t):
+                    raise InputError(f"{where}: the section normal {nv.round(6).tolist()} is not perpendicular to "
+                                     f"the tangent {t.round(6).tolist()}: give a normal ⟂ the tangent")
+
+    def support_spec(self, s: int) -> Support:
+        """Support s as a :class:`Support` (node index, what it holds, its frame and springs)."""
+        def opt(v):
+            return tuple(v.tolist()) if np.all(np.isfinite(v)) else None
+
+        return Support(at=int(self.supports[s]), holds=self.support_kinds[s],
+                       target=tuple(self.support_targets[s].tolist()), tangent=opt(self.support_tangents[s]),
+                       normal=opt(self.support_normals[s]), rotations=tuple(self.support_rotations[s].tolist()),
+                       springs=tuple(self.support_springs[s, :3].tolist()),
+                       rotational_springs=tuple(self.support_springs[s, 3:].tolist()))
 
     # ------------------------------------------------------------------ derived data
     @property
@@ -208,10 +351,20 @@ class StructuralModel:
         return len(mb) > 2 and mb[0] == mb[-1]
 
     def restraints(self) -> np.ndarray:
-        """(n, 6) bool restrained degrees of freedom (x, y, z, xx, yy, zz) of every node."""
+        """(n, 6) bool held degrees of freedom (x, y, z, xx, yy, zz) of every node, rigidly (the support's
+        code) or by a spring (support_springs)."""
+        out = self.rigid_restraints()
+        for s, node in enumerate(self.supports):
+            out[node, :3] |= self.support_springs[s, :3] > 0
+        return out
+
+    def rigid_restraints(self) -> np.ndarray:
+        """(n, 6) bool rigidly held degrees of freedom: the support codes, less the translations held by a
+        spring. (A rotational spring acts in series with a clamp's held rotations: see Support.)"""
         out = np.zeros((self.n_nodes, 6), dtype=bool)
-        for node, kind in zip(self.supports, self.support_kinds):
+        for s, (node, kind) in enumerate(zip(self.supports, self.support_kinds)):
             out[node] = restraint_code(kind)
+            out[node, :3] &= ~(self.support_springs[s, :3] > 0)
         return out
 
     def span(self) -> float:
@@ -271,7 +424,7 @@ class StructuralModel:
         polylines: Sequence[np.ndarray],
         section: Section,
         material: Material,
-        supports: str | np.ndarray | None = "ends",
+        supports: str | np.ndarray | Sequence[Support] | None = "ends",
         crossings: str | np.ndarray | None = "auto",
         *,
         support_kind: str = "pinned",
@@ -291,7 +444,9 @@ class StructuralModel:
                 ``tol``) become one node: a pinned crossing. A polyline that ends where it starts is a ring.
             section, material: the bars' cross-section and material.
             supports: ``"ends"`` (every polyline end that no other polyline touches), an (s, 3) array of
-                points (each must be a node, within ``max(tol, 1e-3 m)``), or None (no support).
+                points (each must be a node, within ``max(tol, 1e-3 m)``), a list of :class:`Support` (``at``
+                a point; ``support_kind`` and ``support_targets`` are then theirs), or None (no support).
+                A clamp without a given tangent takes its first segment's direction.
             crossings: ``"auto"`` (shared points) or an (c, 3) array of points that must all be shared nodes.
             support_kind: ``"pinned"`` (default), ``"clamped"`` or a restraint code (see restraint_code).
             support_targets: (s, 3) float, where the supports are moved to (default: where they are).
@@ -356,9 +511,11 @@ class StructuralModel:
                 raise InputError(f"crossing point {nodes[missing[0]].round(4).tolist()} is on one member only")
         elif crossings not in ("auto", None):
             raise InputError(f"crossings {crossings!r} must be 'auto' or an array of points")
+        specs = None
         if isinstance(supports, str):
             if supports != "ends":
-                raise InputError(f"supports {supports!r} must be 'ends', an (s, 3) array of points or None")
+                raise InputError(f"supports {supports!r} must be 'ends', an (s, 3) array of points, a list of "
+                                 "Support or None")
             ends = []
             for mb in members:
                 if mb[0] == mb[-1]:
@@ -367,34 +524,60 @@ class StructuralModel:
             sup = np.array(sorted(set(ends)), dtype=np.int64)
         elif supports is None:
             sup = np.zeros(0, dtype=np.int64)
+        elif len(supports) and all(isinstance(spec, Support) for spec in supports):
+            specs = list(supports)
+            if support_targets is not None:
+                raise InputError("give the targets in the Support objects (Support.target), not support_targets")
+            if any(isinstance(spec.at, (int, np.integer)) for spec in specs):
+                raise InputError("from_members: give Support.at as a point (3,) on a polyline, not a node index")
+            sup = nearest_nodes(nodes, np.array([spec.at for spec in specs]), max(tol, 1e-3), "support")
         else:
             sp = _array("supports", supports, (3,))
             sup = nearest_nodes(nodes, sp, max(tol, 1e-3), "support")
             if support_targets is None:
                 sup = np.unique(sup)  # two bar ends may share an anchor
-        targets = nodes[sup].copy() if support_targets is None else _array("support_targets", support_targets, (3,))
+        if specs is not None:
+            kinds_s = [spec.holds for spec in specs]
+            targets = np.array([nodes[i] if spec.target is None else spec.target for i, spec in zip(sup, specs)],
+                               dtype=float).reshape(-1, 3)
+        else:
+            restraint_code(support_kind)
+            kinds_s = [support_kind] * len(sup)
+            targets = (nodes[sup].copy() if support_targets is None
+                       else _array("support_targets", support_targets, (3,)))
         if len(targets) != len(sup):
             raise InputError(f"support_targets must give {len(sup)} points, one per support")
-        restraint_code(support_kind)
         tangents = np.full((len(sup), 3), np.nan)
-        if support_kind != "pinned":
-            for s, node in enumerate(sup):
-                for mb in members:
-                    if mb[0] == node and mb[-1] != node:
-                        d = nodes[mb[1]] - nodes[mb[0]]
-                    elif mb[-1] == node and mb[0] != node:
-                        d = nodes[mb[-2]] - nodes[mb[-1]]
-                    else:
-                        continue
-                    tangents[s] = d / np.linalg.norm(d)
-                    break
+        for s, node in enumerate(sup):
+            if specs is not None and specs[s].tangent is not None:
+                tangents[s] = specs[s].tangent
+                continue
+            if kinds_s[s] == "pinned":
+                continue
+            for mb in members:
+                if mb[0] == node and mb[-1] != node:
+                    d = nodes[mb[1]] - nodes[mb[0]]
+                elif mb[-1] == node and mb[0] != node:
+                    d = nodes[mb[-2]] - nodes[mb[-1]]
+                else:
+                    continue
+                tangents[s] = d / np.linalg.norm(d)
+                break
+        frames = {}
+        if specs is not None:
+            frames = dict(
+                support_normals=np.array([np.full(3, np.nan) if sp_.normal is None else sp_.normal
+                                          for sp_ in specs]).reshape(-1, 3),
+                support_rotations=np.array([sp_.rotations for sp_ in specs], dtype=float).reshape(-1, 3),
+                support_springs=np.array([np.r_[sp_.springs, sp_.rotational_springs] for sp_ in specs],
+                                         dtype=float).reshape(-1, 6))
         nm = len(members)
         kinds = ["bar"] * nm if kinds is None else list(kinds)
         fam = np.full(nm, -1) if families is None else np.asarray(families)
         return cls(nodes=nodes, members=members, kinds=kinds, families=fam, section=section, material=material,
-                   supports=sup, support_kinds=[support_kind] * len(sup), support_targets=targets,
+                   supports=sup, support_kinds=kinds_s, support_targets=targets,
                    support_tangents=tangents, rest_lengths=np.concatenate(lengths), reference=nodes.copy(),
-                   crossings=cross_nodes, eccentricity=eccentricity, brace_section=brace_section)
+                   crossings=cross_nodes, eccentricity=eccentricity, brace_section=brace_section, **frames)
 
     @classmethod
     def from_grid(
@@ -502,6 +685,10 @@ class StructuralModel:
             "support_targets": self.support_targets.tolist(),
             "support_tangents": [[None if not math.isfinite(c) else c for c in row]
                                  for row in self.support_tangents.tolist()],
+            "support_normals": [[None if not math.isfinite(c) else c for c in row]
+                                for row in self.support_normals.tolist()],
+            "support_rotations": self.support_rotations.tolist(),
+            "support_springs": self.support_springs.tolist(),
             "rest_lengths": self.rest_lengths.tolist(),
             "reference": self.reference.tolist(),
             "crossings": self.crossings.tolist(),
@@ -521,6 +708,11 @@ class StructuralModel:
         try:
             tang = np.array([[np.nan if c is None else c for c in row] for row in data["support_tangents"]],
                             dtype=float).reshape(-1, 3)
+            normals = data.get("support_normals")
+            if normals is not None:
+                normals = np.array([[np.nan if c is None else c for c in row] for row in normals],
+                                   dtype=float).reshape(-1, 3)
+            rots, springs = data.get("support_rotations"), data.get("support_springs")
             bs = data.get("brace_section")
             return cls(
                 nodes=np.array(data["nodes"], dtype=float).reshape(-1, 3),
@@ -535,7 +727,9 @@ class StructuralModel:
                 eccentricity=float(data.get("eccentricity", 0.0)),
                 brace_section=None if bs is None else section_from_dict(bs),
                 panels=np.array(data.get("panels", []), dtype=np.int64).reshape(-1, 4),
-                names=data.get("names"),
+                names=data.get("names"), support_normals=normals,
+                support_rotations=None if rots is None else np.array(rots, dtype=float).reshape(-1, 3),
+                support_springs=None if springs is None else np.array(springs, dtype=float).reshape(-1, 6),
             )
         except InputError as exc:
             raise _schema.fail(where, str(exc)) from None

@@ -917,7 +917,7 @@ def _result(model, sysm, x, fext, fixed, converged, message, iterations, res, to
     active[sysm.elem] = True
     allowable = model.material.allowable(term)  # type: ignore[arg-type]
     dev = np.linalg.norm(x - model.reference, axis=1)
-    reactions = np.where(fixed, g - fext, 0.0)
+    reactions = np.where(fixed, g - fext, 0.0) + sysm.spring_reactions(x)
     return ErectedShape(nodes=x, converged=bool(converged), message=message, iterations=int(iterations),
                         residual=float(res), tolerance=float(tol), resets=int(resets), newton_iterations=int(nit),
                         deviation=dev, axial_force=axial, moment=moment, stress=stress, allowable=float(allowable),
