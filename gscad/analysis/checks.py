@@ -38,6 +38,7 @@ from gscad.analysis import frame as fr
 from gscad.analysis.loads import LoadSet
 from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import ErectedShape, relax
+from gscad.analysis.section_frame import section_axes
 from gscad.analysis.stability import frequency
 from gscad.errors import InputError
 
@@ -326,7 +327,7 @@ def check(
     used = np.zeros(model.n_nodes, dtype=bool)
     used[model.elements[erected.active].ravel()] = True
     worst_node = int(np.flatnonzero(used)[np.argmax(dev[used])])
-    directors = _directors(erected)
+    directors = _directors(model, erected)
     frame = fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=braced,
                            directors=directors)
     K = frame.stiffness()
@@ -387,7 +388,7 @@ def check(
         f = fr._load_vector(frame, inc)
         u = np.zeros(frame.ndof)
         u[free] = lu.solve(f[free])  # the braced frame of the checks, factored above
-        ratio, cratio = _stiffness_ratios(model, erected, inc, fr._result(frame, K, u, f), crossings)
+        ratio, cratio = _stiffness_ratios(model, erected, inc, fr._result(frame, K, u, f), crossings, directors)
     return Checks(erection_stress_max=erected.stress_max, erection_allowable=mat.allowable("long"),
                   load_allowable=mat.allowable("short"), deflection_limit=limit,
                   min_buckling_factor=float(min_buckling_factor), combinations=results, stiffness_ratio=ratio,
@@ -411,10 +412,10 @@ def _critical(br: fr.BucklingResult) -> tuple[float, int]:
 
 
 def _buckling_factors(model: StructuralModel, nodes: np.ndarray, prestress: np.ndarray, increments: list,
-                      crossings: str, braced: bool, directors: np.ndarray | None) -> list[tuple[float, int]]:
+                      crossings: str, braced: bool, directors: np.ndarray) -> list[tuple[float, int]]:
     """[(critical factor, node)] of each load increment (n, 3) about the erected state ``nodes`` prestressed
-    by ``prestress``: the frame (section axes on ``directors``, (e, 3) or None) and solves of check (run by
-    check's executor)."""
+    by ``prestress``: the frame (section axes on ``directors``, (e, 3)) and solves of check (run by check's
+    executor)."""
     frame = fr.build_frame(model, nodes, crossings=crossings, include_bracing=braced, directors=directors)
     return [_critical(fr.buckling(frame, inc, prestress=prestress, k=1)) for inc in increments]
 
@@ -443,10 +444,11 @@ def design_deviation(model: StructuralModel, erected: ErectedShape,
     return np.linalg.norm(x - np.asarray(pts, dtype=float).reshape(x.shape), axis=1)
 
 
-def _directors(erected: ErectedShape) -> np.ndarray | None:
-    """(e, 3) the erected material directors (the section's n axes) of a run with torsion, else None (the
-    net's normal): the section frame the erection's section forces are resolved in."""
-    return erected.directors if erected.torsion else None
+def _directors(model: StructuralModel, erected: ErectedShape) -> np.ndarray:
+    """(e, 3) the section's n axis of every element in the erected state (section_frame.section_axes): the
+    material directors of a run with torsion, else the net's normal; the section frame the erection's section
+    forces are resolved in (computed once for the frames of a check)."""
+    return section_axes(model, erected.nodes, erected.directors if erected.torsion else None)[:, 2]
 
 
 def section_stress(model: StructuralModel, forces: np.ndarray) -> np.ndarray:
@@ -511,19 +513,20 @@ def stiffness_ratio(model: StructuralModel, erected: ErectedShape, loads: np.nda
     if measure not in ("max", "compliance"):
         raise InputError(f"measure {measure!r} must be 'max' or 'compliance'")
     f = np.asarray(loads, dtype=float)
-    frame = fr.build_frame(model, erected.nodes, crossings=crossings, directors=_directors(erected))
-    braced = fr.linear(frame, f)
-    ratios = _stiffness_ratios(model, erected, f, braced, crossings)
+    directors = _directors(model, erected)
+    braced = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings, directors=directors), f)
+    ratios = _stiffness_ratios(model, erected, f, braced, crossings, directors)
     return ratios[0] if measure == "max" else ratios[1]
 
 
 def _stiffness_ratios(model: StructuralModel, erected: ErectedShape, loads: np.ndarray,
-                      braced: fr.FrameResult, crossings: str) -> tuple[float, float]:
+                      braced: fr.FrameResult, crossings: str, directors: np.ndarray) -> tuple[float, float]:
     """(max-displacement ratio, compliance ratio) of :func:`stiffness_ratio`, from the braced frame's
-    solution ``braced`` under ``loads`` (n, 3); the unbraced frame is built and solved here."""
+    solution ``braced`` under ``loads`` (n, 3); the unbraced frame (section axes on ``directors``, (e, 3)) is
+    built and solved here."""
     b = braced
     u = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=False,
-                                 directors=_directors(erected)), loads)
+                                 directors=directors), loads)
     out = []
     for num, den in ((u.max_displacement, b.max_displacement),
                      (float(np.sum(loads * u.displacement)), float(np.sum(loads * b.displacement)))):
