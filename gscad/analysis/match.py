@@ -16,7 +16,9 @@ exact tangent stiffness H (RodSystem.hessian) split into the free (F) and anchor
     H_FF λ = ∂F/∂x_F,      dF/dx_S = ∂F/∂x_S - H_SF λ,      dF/du = framesᵀ dF/dx_S
 
 (one sparse solve per evaluation; ∂s_i/∂x_i = 2 (x_i - c_i), c_i the foot point on the surface, i.e. along
-its normal). scipy's L-BFGS-B with the bounds drives it; each evaluation erects again with
+its normal). With the ``"length"`` control (the rest length of each anchor's bar end beyond its last
+crossing, its elements scaled alike: the bar cut longer or shorter there) the same λ gives
+dF/dl0 = ∂P/∂l0 - λᵀ ∂R/∂l0 (the axial forces, the bending weights W and the self-weight depend on l0). scipy's L-BFGS-B with the bounds drives it; each evaluation erects again with
 :func:`gscad.analysis.relax` from the accepted equilibrium moved along its tangent (a small anchor move
 then takes a few Newton steps). A penalty keeps the erection stress at most ``stress_limit`` (default: the
 largest before the match). Only stable equilibria count: a trial whose tangent stiffness is not positive
@@ -38,19 +40,23 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from gscad.analysis._rod import RodSystem, bend_terms
+from gscad.analysis._rod import GRAVITY, RodSystem, bend_terms
 from gscad.analysis._twist import needs_torsion
 from gscad.analysis.model import StructuralModel, restraint_code
 from gscad.analysis.relax import ErectedShape, _Solver, relax
 from gscad.analysis.stability import tangent_stability
 from gscad.errors import ConvergenceError, InputError
 
-__all__ = ["MatchResult", "ShapeMatch", "match_shape", "CONTROLS", "anchor_frames", "outline_frames",
+__all__ = ["MatchResult", "ShapeMatch", "match_shape", "CONTROLS", "LENGTH", "anchor_frames", "end_segments",
+           "outline_frames",
            "support_map", "fabrication_supports"]
 
 #: the anchor moves a builder can set, in the anchor's frame: along the outline (horizontal), across it
-#: (horizontal, towards the inside) and the height (+z)
+#: (horizontal, towards the inside) and the height (+z) (the default controls)
 CONTROLS = ("along", "across", "height")
+#: the other control: the change of the rest length of the bar end beyond its last crossing, m (the bar cut
+#: longer or shorter there; see :func:`end_segments`)
+LENGTH = "length"
 #: m, the optimiser's unit of the anchor moves (its first step is about that long: a step to the bound at
 #: once would ask the erection to follow a 0.3 m move)
 STEP = 0.01
@@ -82,6 +88,28 @@ def anchor_frames(model: StructuralModel, neighbours: int = 2) -> np.ndarray:
             a = -a
         out[i, 0, :2] = t if t[0] * a[1] - t[1] * a[0] > 0 else -t  # along x across = +z (right-handed frame)
         out[i, 1, :2] = a
+    return out
+
+
+def end_segments(model: StructuralModel) -> list[tuple[int, int, np.ndarray]]:
+    """Per support: (member, end 0/1, (k,) int model elements) — the bar end beyond its last crossing: the
+    elements of the first bar member that ends at the support, from the support to its first crossing
+    node (none when the support is a crossing itself, e.g. a stub dropped by ``snap``)."""
+    starts = np.concatenate([[0], np.cumsum([len(mb) - 1 for mb in model.members])])
+    cross = set(int(c) for c in model.crossings)
+    out = []
+    for node in model.supports:
+        seg = (-1, 0, np.zeros(0, dtype=np.int64))
+        for k, mb in enumerate(model.members):
+            if model.kinds[k] != "bar" or model.closed(k) or int(node) not in (int(mb[0]), int(mb[-1])):
+                continue
+            end = int(int(mb[0]) != int(node))
+            walk = mb if end == 0 else mb[::-1]
+            stop = next((i for i in range(len(walk)) if int(walk[i]) in cross), len(walk) - 1)
+            idx = np.arange(stop) if end == 0 else len(mb) - 2 - np.arange(stop)
+            seg = (k, end, (starts[k] + idx).astype(np.int64))
+            break
+        out.append(seg)
     return out
 
 
@@ -197,7 +225,9 @@ class ShapeMatch:
     Args:
         model: the structural model (3-DOF rods only).
         target: a Surface, or (n, 3) float target points, m, one per node.
-        controls: the anchor moves allowed, a subset of :data:`CONTROLS`.
+        controls: the anchor moves allowed, a subset of :data:`CONTROLS` and :data:`LENGTH` (the rest length
+            of the bar end beyond its last crossing, :func:`end_segments`, changed by u m, its elements
+            scaled alike).
         frames: (s, 3, 3) float rows along / across / up per support (default :func:`anchor_frames`).
         self_weight, loads, include_bracing: as for :func:`gscad.analysis.relax`.
         power: even exponent of the norm of the distances (2: RMS; larger: closer to the largest).
@@ -225,9 +255,9 @@ class ShapeMatch:
         if len(model.supports) == 0:
             raise InputError("the model has no support: match_shape moves the anchors, give supports")
         controls = tuple(controls)
-        bad = [c for c in controls if c not in CONTROLS]
+        bad = [c for c in controls if c not in CONTROLS + (LENGTH,)]
         if bad or not controls or len(set(controls)) != len(controls):
-            raise InputError(f"controls {controls!r} must be distinct names among {CONTROLS}")
+            raise InputError(f"controls {controls!r} must be distinct names among {CONTROLS + (LENGTH,)}")
         if not (float(power) >= 2 and math.isfinite(power)):
             raise InputError(f"power {power!r} must be a finite number >= 2 (2: RMS)")
         self.model = model
@@ -253,17 +283,34 @@ class ShapeMatch:
         for node, kind in zip(model.supports, model.support_kinds):
             self.held[node] = restraint_code(kind)[:3]
         self.held &= used[:, None]
-        cols = [CONTROLS.index(c) for c in controls]
-        # B: (3n, s * m) — anchor coordinates moved by the controls (only the held ones)
+        nc = len(controls)
+        # B: (3n, s * nc) — anchor coordinates moved by the controls (only the held ones)
         rows, cc, vals = [], [], []
         for j, node in enumerate(model.supports):
-            for m, c in enumerate(cols):
+            for m, name in enumerate(controls):
+                if name == LENGTH:
+                    continue
+                c = CONTROLS.index(name)
                 for d in range(3):
                     if self.held[node, d] and self.frames[j, c, d] != 0:
                         rows.append(3 * node + d)
-                        cc.append(j * len(cols) + m)
+                        cc.append(j * nc + m)
                         vals.append(self.frames[j, c, d])
-        self.B = sp.csr_matrix((vals, (rows, cc)), shape=(3 * n, s * len(cols)))
+        self.B = sp.csr_matrix((vals, (rows, cc)), shape=(3 * n, s * nc))
+        # L: (E, s * nc) — rest lengths of the model's elements changed by the length controls
+        self.l0 = np.asarray(model.rest_lengths, dtype=float).copy()
+        rows, cc, vals = [], [], []
+        self.segments = end_segments(model) if LENGTH in controls else []
+        for j, (_, _, ids) in enumerate(self.segments):
+            if len(ids) and LENGTH in controls:
+                rows += ids.tolist()
+                cc += [j * nc + controls.index(LENGTH)] * len(ids)
+                vals += (self.l0[ids] / self.l0[ids].sum()).tolist()
+        self.L = sp.csr_matrix((vals, (rows, cc)), shape=(len(self.l0), s * nc))
+        self.lengthless = np.zeros(s * nc, dtype=bool)  # length controls of supports with no end segment
+        if LENGTH in controls:
+            self.lengthless[controls.index(LENGTH)::nc] = [len(ids) == 0 for _, _, ids in self.segments]
+        self._rest = None
         self.p0 = np.asarray(model.support_targets, dtype=float).copy()
         self.solver = _Solver()
         self.evaluations = 0
@@ -275,7 +322,11 @@ class ShapeMatch:
             raise InputError(f"stress_limit {stress_limit!r} must be > 0 Pa (or None: no limit)")
         self.stress_limit = None if stress_limit is None else float(stress_limit)
         self.stress_weight = float(stress_weight)
-        self._stress_setup()
+        A, _, _, _, em = model.element_sections()
+        keep = np.array([include_bracing or model.kinds[k] != "brace" for k in em])
+        # ∂(self-weight at each end of an element)/∂l0, N/m (relax's self_weight_forces)
+        self._weight = 0.5 * A * model.material.density * GRAVITY * keep * float(self.self_weight)
+        self._set_rest(np.zeros(self.size))
         self._cache: dict = {}
         self.scale = 1.0
 
@@ -287,14 +338,41 @@ class ShapeMatch:
     def targets(self, u: np.ndarray) -> np.ndarray:
         """(s, 3) float anchor points for the moves u, m."""
         u = np.asarray(u, dtype=float).reshape(len(self.model.supports), len(self.controls))
-        cols = [CONTROLS.index(c) for c in self.controls]
-        return self.p0 + np.einsum("sm,smd->sd", u, self.frames[:, cols, :])
+        geo = [m for m, c in enumerate(self.controls) if c != LENGTH]
+        cols = [CONTROLS.index(self.controls[m]) for m in geo]
+        return self.p0 + np.einsum("sm,smd->sd", u[:, geo], self.frames[:, cols, :])
+
+    def rest_lengths(self, u: np.ndarray) -> np.ndarray:
+        """(E,) float, m: the model's element rest lengths with the length controls of u."""
+        return self.l0 + self.L @ np.asarray(u, dtype=float).ravel()
 
     def moved(self, u: np.ndarray) -> StructuralModel:
-        """A copy of the model with its anchors at :meth:`targets` (u)."""
+        """A copy of the model with its anchors at :meth:`targets` (u) (and its rest lengths
+        :meth:`rest_lengths` (u) with the length control)."""
         m = copy.copy(self.model)
         m.support_targets = self.targets(u)
+        if LENGTH in self.controls:
+            m.rest_lengths = self.rest_lengths(u)
         return m
+
+    def _set_rest(self, u: np.ndarray) -> None:
+        """The rod system's rest lengths, bending weights W (the sum of the rest lengths of the elements
+        at a vertex, that of the first element at a clamp) and stress factors for the length controls of u."""
+        l0 = self.rest_lengths(u)
+        if self._rest is not None and np.array_equal(self._rest, l0):
+            return
+        sysm = self.sysm
+        ev = sysm.elem_vertex
+        ok = ev >= 0
+        W = np.bincount(ev[ok], np.broadcast_to(l0[:, None], ev.shape)[ok], len(sysm.th) + len(sysm.cn0))
+        nt = len(sysm.th)
+        sysm.l0 = l0[sysm.elem]
+        sysm.tW, sysm.cW = W[:nt], W[nt:]
+        sysm.tw = sysm.tEI / sysm.tW
+        if len(sysm.cn0):
+            sysm.cw = sysm.cEI / sysm.cW
+        self._rest = l0
+        self._stress_setup()
 
     def erect(self, u: np.ndarray, *, stability: bool = False,
               start: np.ndarray | None = None) -> ErectedShape:
@@ -367,6 +445,7 @@ class ShapeMatch:
     def stress_penalty(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """P = weight Σ_ends max(0, σ / limit - 1)² over both ends of every element and its gradient
         (n, 3), σ = |N| / A + M v / I the stress of relax's result (0 without ``stress_limit``)."""
+        self._penalty_l0 = np.zeros(len(self.l0))  # ∂P/∂(rest lengths) (E,), for the length controls
         if self.stress_limit is None:
             return 0.0, np.zeros_like(x)
         sysm, lim = self.sysm, self.stress_limit
@@ -405,7 +484,44 @@ class ShapeMatch:
             w = cb[nt:, None]
             np.add.at(g, sysm.cn1, w * grads[1][1])
             np.add.at(g, sysm.cn0, -w * grads[1][1])
+        if LENGTH in self.controls:  # σ_a = E (l / l0 - 1), σ_b = 2 E v |kb| / W: ∂/∂l0 and ∂/∂W = -σ_b / W
+            E = self.model.material.E
+            np.add.at(self._penalty_l0, sysm.elem, c.sum(axis=1) * np.sign(sa) * (-E * ln / sysm.l0 ** 2))
+            W = np.concatenate([sysm.tW, sysm.cW])
+            dW = np.zeros(len(W))
+            at = self._ends >= 0
+            np.add.at(dW, self._ends[at], -(c * sb)[at] / W[self._ends[at]])
+            self._penalty_l0 += self._slots_to_elements(dW)
         return P, g
+
+    def _slots_to_elements(self, dW: np.ndarray) -> np.ndarray:
+        """(E,) float: a derivative by the vertices' weights W (t + c,) carried to the model elements' rest
+        lengths (each W is the sum of the rest lengths of the elements at its vertex)."""
+        ev = self.sysm.elem_vertex
+        return np.where(ev >= 0, dW[np.maximum(ev, 0)], 0.0).sum(axis=1)
+
+    def _rest_gradient(self, x: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """(E,) float: dF/d(rest lengths) = ∂P/∂l0 - λᵀ ∂R/∂l0 (the adjoint λ (n, 3), zero at the fixed
+        coordinates), R = ∇E - f: the axial force N = EA (l - l0) / l0 (∂N/∂l0 = -EA l / l0²), the bending
+        terms (∝ 1 / W), the self-weight (½ ρ g A l0 at both ends of an element)."""
+        sysm = self.sysm
+        d = x[sysm.eq] - x[sysm.ep]
+        ln = np.sqrt(np.einsum("ij,ij->i", d, d))
+        dN = -sysm.EA * ln / sysm.l0 ** 2
+        out = np.zeros(len(self.l0))
+        np.add.at(out, sysm.elem, dN * np.einsum("ij,ij->i", lam[sysm.eq] - lam[sysm.ep], d) / ln)
+        dE0, dE1, _ = bend_terms(x[sysm.ti] - x[sysm.th], x[sysm.tj] - x[sysm.ti], sysm.tw)
+        Gt = (np.einsum("ij,ij->i", lam[sysm.th], -dE0) + np.einsum("ij,ij->i", lam[sysm.ti], dE0 - dE1)
+              + np.einsum("ij,ij->i", lam[sysm.tj], dE1))
+        dW = [-Gt / sysm.tW]
+        if len(sysm.cn0):
+            e1 = x[sysm.cn1] - x[sysm.cn0]
+            _, c1, _ = bend_terms(np.broadcast_to(sysm.ct, e1.shape), e1, sysm.cw)
+            dW.append(-np.einsum("ij,ij->i", lam[sysm.cn1] - lam[sysm.cn0], c1) / sysm.cW)
+        out += self._slots_to_elements(np.concatenate(dW))
+        el = self.model.elements
+        out += self._weight * (lam[el[:, 0], 2] + lam[el[:, 1], 2])
+        return self._penalty_l0 - out
 
     def value_and_gradient(self, u: np.ndarray) -> tuple[float, np.ndarray]:
         """F(u) / scale + stress_penalty and its gradient (adjoint of the equilibrium); ConvergenceError if
@@ -415,6 +531,7 @@ class ShapeMatch:
         key = u.tobytes()
         if key in self._cache:
             return self._cache[key]
+        self._set_rest(u)
         e = self.erect(u)
         if not e.converged:
             raise ConvergenceError(f"the grid could not be erected with the anchors moved by up to "
@@ -448,7 +565,12 @@ class ShapeMatch:
         grad_x = dFdx.copy()
         grad_x[free] = 0.0
         grad_x -= Hf.T @ lam  # H_SF λ (and H_FF λ on the free rows, dropped next by B)
-        out = (F, self.B.T @ grad_x)
+        grad = self.B.T @ grad_x
+        if LENGTH in self.controls:
+            full = np.zeros(3 * self.model.n_nodes)
+            full[free] = lam
+            grad = grad + self.L.T @ self._rest_gradient(x, full.reshape(-1, 3))
+        out = (F, grad)
         self._cache = {key: out}
         return out
 
@@ -471,6 +593,9 @@ class MatchResult:
         iterations: optimiser iterations; evaluations: erections (each one adjoint solve);
         newton_iterations: Newton steps of all the erections; wall_time: s.
         success: the optimiser stopped on its tolerance (not on the iteration limit); message: its words.
+        rest_lengths_before, rest_lengths: (E,) float, m — the elements' rest lengths before and after
+            (they differ with the :data:`LENGTH` control only); segments: per anchor, :func:`end_segments`
+            (empty without that control).
     """
 
     model: StructuralModel
@@ -492,6 +617,9 @@ class MatchResult:
     wall_time: float
     success: bool
     message: str
+    rest_lengths_before: np.ndarray | None = None
+    rest_lengths: np.ndarray | None = None
+    segments: list | None = None
 
     @property
     def deviation_max_before(self) -> float:
@@ -522,6 +650,29 @@ class MatchResult:
         """Largest anchor displacement, m."""
         return float(np.linalg.norm(self.targets - self.targets_before, axis=1).max())
 
+    def length_changes(self) -> np.ndarray:
+        """(s,) float, m: the change of each anchor's bar end beyond its last crossing (0 without the
+        :data:`LENGTH` control)."""
+        if LENGTH not in self.controls:
+            return np.zeros(len(self.targets))
+        return self.moves[:, self.controls.index(LENGTH)].copy()
+
+    def bar_lengths(self) -> list[dict]:
+        """One row per bar whose length changed (the :data:`LENGTH` control): its name, its rest length
+        before and after and the change, m (the cutting list's length of that bar changes by as much)."""
+        if not self.segments or self.rest_lengths is None:
+            return []
+        model = self.model
+        starts = np.concatenate([[0], np.cumsum([len(mb) - 1 for mb in model.members])])
+        rows = []
+        for k in sorted({seg[0] for seg in self.segments if len(seg[2])}):
+            ids = np.arange(starts[k], starts[k + 1])
+            before, after = float(self.rest_lengths_before[ids].sum()), float(self.rest_lengths[ids].sum())
+            if after != before:
+                name = model.names[k] if model.names else f"member {k}"
+                rows.append({"bar": name, "length_before": before, "length": after, "change": after - before})
+        return rows
+
     def remaining(self, fraction: float = 0.5) -> dict:
         """Where the deviation that remains sits: the worst node ``node``, its position ``at`` (3,) m and
         deviation ``max`` m; ``nodes``: the nodes whose deviation is above ``fraction`` of the largest,
@@ -547,6 +698,11 @@ class MatchResult:
                 f"-> "
                 f"{self.stress_max_after / 1e6:.1f} MPa; {self.iterations} iterations, {self.evaluations} "
                 f"erections" + (f", {self.wall_time:.1f} s" if timing else ""))
+        dl = self.length_changes()
+        if LENGTH in self.controls:
+            rows = self.bar_lengths()
+            line += (f"; bar ends beyond the last crossing changed by up to {np.abs(dl).max() * 1e3:.0f} mm "
+                     f"({len(rows)} bars, total length {sum(r['change'] for r in rows) * 1e3:+.0f} mm)")
         where = (f"the largest remaining deviation, {r['max'] * 1e3:.1f} mm, is at node {r['node']} "
                  f"({', '.join(f'{c:.2f}' for c in r['at'])}) m; {100 * r['share']:.1f} % of the nodes are "
                  f"above "
@@ -561,6 +717,12 @@ class MatchResult:
             row |= {f"{c}_before": float(v) for c, v in zip("xyz", self.targets_before[j])}
             row |= {c: float(v) for c, v in zip("xyz", self.targets[j])}
             row |= {f"move_{c}": float(v) for c, v in zip(self.controls, self.moves[j])}
+            if self.segments:
+                k, end, ids = self.segments[j]
+                row["bar"] = (self.model.names[k] if self.model.names else f"member {k}") if k >= 0 else ""
+                row["bar_end"] = ("end" if end else "start") if k >= 0 else ""
+                row["end_length_before"] = float(self.rest_lengths_before[ids].sum())
+                row["end_length"] = float(self.rest_lengths[ids].sum())
             row["at_bound"] = bool(self.at_bound[j].any())
             rows.append(row)
         return rows
@@ -591,8 +753,9 @@ def match_shape(model: StructuralModel, target: Any, controls: Sequence[str] = C
     Args:
         model: the structural model (its ``support_targets`` are the anchors to start from).
         target: the design Surface (distance = to the closest point), or (n, 3) float target points, m.
-        controls: the anchor moves allowed, a subset of ``("along", "across", "height")``: along the
-            outline, across it (horizontal) and the height.
+        controls: the anchor moves allowed, a subset of ``("along", "across", "height", "length")``: along
+            the outline, across it (horizontal), the height, and the rest length of the bar end beyond its
+            last crossing (:func:`end_segments`; the bar is cut that much longer there).
         bound: the largest move per control, m: a number, or {control: m} (missing ones 0.3 m).
         erected: the erection of ``model`` with these loads, if already computed (saves one erection).
         self_weight, loads, include_bracing: as for relax (the erection the match is made for).
@@ -635,6 +798,7 @@ def match_shape(model: StructuralModel, target: Any, controls: Sequence[str] = C
         raise InputError(f"stress_limit {stress_limit!r} must be > 0 Pa, 'before' or None")
     problem.stress_limit = None if stress_limit is None else float(stress_limit)
     lim = np.tile(b, s) / STEP  # the optimiser works on v = u / STEP
+    lim[problem.lengthless] = 0.0  # a support with no bar end beyond a crossing: no length to change
     problem.scale = max(problem.norm(_distances(problem.target, before.nodes, problem.used)[1]), 1e-300)
     u0 = np.zeros(problem.size)
     try:
@@ -685,5 +849,7 @@ def match_shape(model: StructuralModel, target: Any, controls: Sequence[str] = C
         deviation_before=problem.deviation(before.nodes), deviation_after=problem.deviation(after.nodes),
         measured=problem.used, iterations=int(res.nit), evaluations=problem.evaluations,
         newton_iterations=problem.newton_iterations, wall_time=time.perf_counter() - t0,
-        success=bool(res.success) and "ITERATIONS" not in str(res.message).upper(), message=message)
+        success=bool(res.success) and "ITERATIONS" not in str(res.message).upper(), message=message,
+        rest_lengths_before=problem.l0.copy(), rest_lengths=problem.rest_lengths(u),
+        segments=problem.segments or None)
 

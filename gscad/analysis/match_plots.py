@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["match_figure", "write_anchors_csv"]
+__all__ = ["match_figure", "write_anchors_csv", "write_bar_lengths_csv"]
 
 
 def match_figure(result, *, title: str | None = None, cmap: str = "viridis", arrow_scale: float | None = None):
@@ -59,16 +59,26 @@ def match_figure(result, *, title: str | None = None, cmap: str = "viridis", arr
 
 
 def write_anchors_csv(result, path):
-    """The anchors before and after (m) and their moves along the controls (m), one row per anchor, written
-    atomically; returns the Path."""
+    """The anchors before and after (m) and their moves along the controls (m), one row per anchor (with the
+    length control also the bar end's name and its rest length beyond the last crossing before and after),
+    written atomically; returns the Path."""
+    return _write_rows(result.anchors_table(), path)
+
+
+def write_bar_lengths_csv(result, path):
+    """The bars whose length the length control changed: name, rest length before and after and the change
+    (m; the cutting list's length changes by as much), written atomically; returns the Path."""
+    return _write_rows(result.bar_lengths(), path, ["bar", "length_before", "length", "change"])
+
+
+def _write_rows(rows, path, fields=None):
     import csv
     import io
 
     from gscad._files import write_text
 
-    rows = result.anchors_table()
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=fields or list(rows[0]), lineterminator="\n")
     w.writeheader()
     for r in rows:
         w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in r.items()})

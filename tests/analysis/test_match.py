@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from gscad.analysis import match_shape, relax
-from gscad.analysis.match import ShapeMatch, anchor_frames, fabrication_supports, support_map
-from gscad.analysis.match_plots import match_figure, write_anchors_csv
+from gscad.analysis.match import ShapeMatch, anchor_frames, end_segments, fabrication_supports, support_map
+from gscad.analysis.match_plots import match_figure, write_anchors_csv, write_bar_lengths_csv
 from gscad.analysis.model import StructuralModel
 from gscad.errors import InputError
 from gscad.materials import Material, Rectangle, Tube
@@ -58,6 +58,107 @@ def test_adjoint_gradient_matches_finite_differences():
     step[j] = 1e-5
     fd = (pb.value_and_gradient(u + step)[0] - pb.value_and_gradient(u - step)[0]) / 2e-5
     assert fd == pytest.approx(g[j], rel=1e-5)
+
+
+def _ends_dome(n=5, span=4.0, rise=0.8, subdivide=2):
+    """A spherical-cap grid whose (n - 2) x (n - 2) crossings carry bars that go one pitch beyond the last
+    crossing to a pinned end (no corner bars): every support is a bar end beyond its last crossing. Also
+    the (n, n, 3) grid points."""
+    R = (span**2 / 2 + rise**2) / (2 * rise)
+    s = np.linspace(-span / 2, span / 2, n)
+    X, Y = np.meshgrid(s, s, indexing="ij")
+    P = np.stack([X, Y, np.sqrt(R**2 - X**2 - Y**2) - (R - rise)], axis=-1)
+    lines = [P[i] for i in range(1, n - 1)] + [P[:, j] for j in range(1, n - 1)]
+    ends = np.vstack([P[1:-1, 0], P[1:-1, -1], P[0, 1:-1], P[-1, 1:-1]])
+    return StructuralModel.from_members(lines, TUBE, MAT, supports=ends, subdivide=subdivide), P
+
+
+def test_end_segments_and_their_rest_lengths():
+    # the bar end beyond its last crossing: from the support to the grid point next to it (one straight
+    # segment of the cap, two elements); the rod system's weights W follow the changed rest lengths as a
+    # system built from the changed model has them
+    from gscad.analysis._rod import RodSystem
+
+    model, P = _ends_dome()
+    segs = end_segments(model)
+    assert len(segs) == len(model.supports) == 12
+    inner = P[1:-1, 1:-1].reshape(-1, 3)
+    for node, (k, end, ids) in zip(model.supports, segs):
+        assert len(ids) == 2 and model.kinds[k] == "bar"
+        first = model.nodes[model.members[k][-1 if end else 0]]
+        assert np.allclose(first, model.nodes[node])
+        near = inner[np.argmin(np.linalg.norm(inner - first, axis=1))]
+        assert model.rest_lengths[ids].sum() == pytest.approx(np.linalg.norm(near - first), rel=1e-12)
+    pb = ShapeMatch(model, model.nodes, controls=("height", "length"))
+    u = np.zeros(pb.size)
+    u[1::2] = np.linspace(-0.05, 0.05, len(model.supports))
+    pb._set_rest(u)
+    built = RodSystem.build(pb.moved(u))
+    assert np.allclose(pb.sysm.tW, built.tW, rtol=1e-14) and np.allclose(pb.sysm.l0, built.l0, rtol=1e-14)
+    grown = pb.moved(u).rest_lengths
+    for j, (_, _, ids) in enumerate(segs):
+        assert grown[ids].sum() - model.rest_lengths[ids].sum() == pytest.approx(u[2 * j + 1], abs=1e-12)
+
+
+def test_length_control_gradient_matches_finite_differences():
+    # anchors and the rest lengths beyond the last crossing together, the stress limit active (its rest-
+    # length terms checked too); 4th-order central differences, along random directions and along the
+    # length controls alone
+    model, P = _ends_dome()
+    e = relax(model, self_weight=True, rtol=1e-11, atol=1e-9)
+    assert e.converged
+    pb = ShapeMatch(model, e.nodes + [0.0, 0.0, 0.03], controls=("across", "height", "length"), rtol=1e-11,
+                    atol=1e-9, start=e.nodes, stress_limit=0.95 * e.stress_max)
+    rng = np.random.default_rng(5)
+    u = 0.004 * rng.standard_normal(pb.size)
+    F, g = pb.value_and_gradient(u)
+    assert pb.stress_penalty(pb._last[1])[0] > 0 and np.abs(pb._penalty_l0).max() > 0
+    h = 1e-4
+    only = np.zeros(pb.size)
+    only[2::3] = rng.standard_normal(len(model.supports))
+    for d in [rng.standard_normal(pb.size) for _ in range(2)] + [only]:
+        d /= np.linalg.norm(d)
+        f = [pb.value_and_gradient(u + k * h * d)[0] for k in (-2, -1, 1, 2)]
+        fd = (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * h)
+        assert abs(fd - g @ d) < 1e-5 * np.linalg.norm(g)
+    assert np.linalg.norm(g[2::3]) > 0.1 * np.linalg.norm(g)  # the lengths matter here
+
+
+def test_recovers_perturbed_lengths_of_an_equilibrium_target(tmp_path):
+    # the bar ends beyond the last crossing cut 1-3 cm off from those of an equilibrium: the length control
+    # finds the lengths again (the anchors held), the deviation goes to about 0; the bars' length changes
+    # are the ends' and the CSV files carry them
+    model, _ = _ends_dome()
+    e = relax(model, self_weight=True)
+    segs = end_segments(model)
+    rng = np.random.default_rng(2)
+    off = rng.choice([-1.0, 1.0], len(segs)) * rng.uniform(0.01, 0.03, len(segs))
+    cut = copy.copy(model)
+    cut.rest_lengths = model.rest_lengths.copy()
+    for (_, _, ids), d in zip(segs, off):
+        cut.rest_lengths[ids] *= 1 + d / model.rest_lengths[ids].sum()
+    r = match_shape(cut, e.nodes, controls=("length",), bound=0.05, stress_limit=None, power=2,
+                    max_iterations=200)
+    assert r.deviation_max_before > 0.005
+    assert r.deviation_max_after < 1e-4
+    assert np.allclose(r.length_changes(), -off, atol=1e-4)
+    assert np.allclose(r.model.rest_lengths, model.rest_lengths, atol=1e-4)
+    assert np.allclose(r.targets, model.support_targets)
+    rows = r.bar_lengths()
+    starts = np.concatenate([[0], np.cumsum([len(mb) - 1 for mb in model.members])])
+    for row in rows:
+        k = model.names.index(row["bar"]) if model.names else int(row["bar"].split()[-1])
+        ends = [j for j, (m, _, _) in enumerate(segs) if m == k]
+        assert row["change"] == pytest.approx(r.length_changes()[ends].sum(), abs=1e-12)
+        assert row["length_before"] == pytest.approx(cut.rest_lengths[starts[k]:starts[k + 1]].sum())
+    assert len(rows) == len({m for m, _, _ in segs})
+    write_anchors_csv(r, tmp_path / "anchors.csv")
+    table = np.genfromtxt(tmp_path / "anchors.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert np.allclose(table["end_length"] - table["end_length_before"], r.length_changes(), atol=2e-6)
+    write_bar_lengths_csv(r, tmp_path / "bar_lengths.csv")
+    bars = np.genfromtxt(tmp_path / "bar_lengths.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert np.allclose(bars["change"], [row["change"] for row in rows], atol=1e-6)
+    assert "bar ends beyond the last crossing changed" in r.summary()
 
 
 def test_recovers_perturbed_anchors_of_an_equilibrium_target():
