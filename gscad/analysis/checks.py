@@ -543,6 +543,16 @@ def nonlinear_response(model: StructuralModel, erected: ErectedShape, loads: np.
     erection with torsion continues from its material frames (the bracing takes the net-normal ones).
     Keyword arguments go to relax.
     """
+    m2 = fitted_model(model, erected)
+    x = erected.nodes
+    if erected.torsion and "directors" not in kw:  # continue the twisting rods from their erected frames
+        kw["directors"] = erected.directors
+    return relax(m2, loads=loads, start=x, include_bracing=True, **kw)
+
+
+def fitted_model(model: StructuralModel, erected: ErectedShape) -> StructuralModel:
+    """A copy of ``model`` whose bracing is fitted stress-free in the erected geometry (its rest lengths are
+    its lengths there) and whose supports hold the erected positions: the model of nonlinear_response."""
     m2 = StructuralModel.from_dict(model.to_dict())
     x = erected.nodes
     brace = np.array([model.kinds[k] == "brace" for k in model.element_member])
@@ -551,6 +561,4 @@ def nonlinear_response(model: StructuralModel, erected: ErectedShape, loads: np.
         m2.rest_lengths[brace] = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)
     m2.support_targets = x[model.supports].copy()
     m2.reference = x.copy()
-    if erected.torsion and "directors" not in kw:  # continue the twisting rods from their erected frames
-        kw["directors"] = erected.directors
-    return relax(m2, loads=loads, start=x, include_bracing=True, **kw)
+    return m2
