@@ -28,7 +28,7 @@ else:  # pragma: no cover - Python 3.10
 __all__ = [
     "CutSpec", "BracingPattern", "tube_text", "SurfaceConfig", "DomainConfig", "MeshConfig", "GuidesConfig",
     "SearchConfig", "SectionConfig", "MaterialConfig", "FabricationConfig", "SnowConfig", "WindConfig", "LoadsConfig",
-    "AnalysisConfig", "OutputConfig", "DesignConfig", "load_config", "scheduler_address",
+    "AnalysisConfig", "OutputConfig", "DesignConfig", "load_config", "scheduler_address", "imperfection_spec",
 ]
 
 
@@ -320,6 +320,9 @@ class AnalysisConfig(_Section):
     #: span / this: largest distance of an erected node from the design surface; [1, 100000]
     deviation_limit: float = 100.0
     buckling: bool = True  #: compute the linear buckling factor of every ULS combination
+    #: amplitude of the buckling-mode imperfection of the limit-point search (gscad.analysis.imperfection):
+    #: "span/N" (N > 0), a length in m, or 0 (no limit point searched)
+    imperfection: Union[str, float] = "span/300"
     snap: float = 0.2  #: cut end stubs shorter than this fraction of the pitch are dropped (anchor at the last crossing)
     supports: str = "pinned"  #: anchors "pinned" or "clamped"
     subdivide: int = 1  #: finite elements per grid segment; [1, 100]
@@ -580,6 +583,24 @@ def scheduler_address(value: Any, where: str = "search.scheduler") -> str:
     return text
 
 
+def imperfection_spec(value: Any, where: str = "analysis.imperfection") -> tuple[str, float]:
+    """``[analysis] imperfection`` read: ("span", N) for "span/N" (N > 0), ("m", length) for a length in m
+    (>= 0; 0: none). InputError that says what to write for anything else."""
+    hint = (f"{where} = {value!r} must be \"span/N\" with N > 0 (e.g. \"span/300\": the amplitude of the "
+            "buckling-mode imperfection over the supports' span), a length in m (e.g. 0.05) or 0 (none)")
+    if isinstance(value, str):
+        found = re.fullmatch(r"\s*span\s*/\s*(\S+)\s*", value)
+        try:
+            n = float(found.group(1)) if found else math.nan
+        except ValueError:
+            n = math.nan
+        if math.isfinite(n) and n > 0:
+            return "span", n
+    elif isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value >= 0:
+        return "m", float(value)
+    raise InputError(hint)
+
+
 def _check_values(cfg: DesignConfig) -> None:
     if cfg.mesh.pitch <= 0:
         raise InputError(f"mesh.pitch = {cfg.mesh.pitch:g} must be > 0 (pitch: the distance in m between "
@@ -638,5 +659,6 @@ def _check_values(cfg: DesignConfig) -> None:
                for f in cfg.analysis.nonlinear_factors):
         raise InputError(f"analysis.nonlinear_factors = {cfg.analysis.nonlinear_factors!r} must be a list of numbers in (0, 100] "
                          "(load factors of the governing buckling combination)")
+    imperfection_spec(cfg.analysis.imperfection)
     if not 0 <= cfg.analysis.snap < 1:
         raise InputError(f"analysis.snap = {cfg.analysis.snap:g} must be in [0, 1) (a fraction of the pitch)")
