@@ -4,9 +4,9 @@ the fast guides and its coverage test (``cells_cover``).
 
 The same arithmetic as the numpy path of ``compass_mesh`` / ``solve_nodes``, point by point (the batched
 Newton treats every point on its own, so its iterates do not depend on the batch): the surface derivatives
-of :func:`gscad.surfaces._bspline._power_kernel` (order 1), the dot products in the order numpy's
-``einsum("ij,ij->i")`` sums three terms, ((x0 y0 + x2 y2) + x1 y1), and ``np.linalg.norm``'s
-((x0² + x1²) + x2²). No fast-math: the nodes are those of the numpy path to the last bit
+of :func:`gscad.surfaces._bspline._derivatives_at` (the per-point body of ``_power_kernel``, with the scratch
+of ``_scratch``), the dot products in the order numpy's ``einsum("ij,ij->i")`` sums three terms,
+((x0 y0 + x2 y2) + x1 y1), and ``np.linalg.norm``'s ((x0² + x1²) + x2²). No fast-math: the nodes are those of the numpy path to the last bit
 (tests/compass/test_propagate.py and test_search.py compare both). Internal to
 :mod:`gscad.compass.propagate`, :mod:`gscad.compass.division` and :mod:`gscad.compass._search_trials`.
 """
@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numba import njit
 
-from gscad.surfaces._bspline import _binomial, _power_basis
+from gscad.surfaces._bspline import _derivatives_at, _scratch
 
 __all__: list[str] = []  # internal: sweep, divide_hermite, rk4_halves, cells_cover
 
@@ -27,61 +27,6 @@ __all__: list[str] = []  # internal: sweep, divide_hermite, rk4_halves, cells_co
 def _dot(a0, a1, a2, b0, b1, b2):  # pragma: no cover - compiled
     """a . b summed as numpy's einsum("ij,ij->i") sums three terms."""
     return (a0 * b0 + a2 * b2) + a1 * b1
-
-
-@njit(cache=True, nogil=True)
-def _derivatives(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u, v, order, bu, bv, pu, pv,
-                 row, aw, out):  # pragma: no cover - compiled
-    """out[k, l] = the derivative k in u, l in v at (u, v) for k + l <= order: _power_kernel's arithmetic
-    (scratch bu (>= order+1, p+1), bv (>= order+1, q+1), pu (p+1,), pv (q+1,), row (>= order+1, q+1, 4),
-    aw (>= order+1, >= order+1, 4))."""
-    p, q = coef.shape[1] - 1, coef.shape[2] - 1
-    iu = _power_basis(ubreaks, u_inv_h, p, u, order, pu, bu)
-    iv = _power_basis(vbreaks, v_inv_h, q, v, order, pv, bv)
-    cell = iu * n_vspans + iv
-    for k in range(order + 1):
-        for b in range(q + 1):
-            a0 = a1 = a2 = a3 = 0.0
-            for a in range(p + 1):
-                f = bu[k, a]
-                a0 += f * coef[cell, a, b, 0]
-                a1 += f * coef[cell, a, b, 1]
-                a2 += f * coef[cell, a, b, 2]
-                a3 += f * coef[cell, a, b, 3]
-            row[k, b, 0] = a0
-            row[k, b, 1] = a1
-            row[k, b, 2] = a2
-            row[k, b, 3] = a3
-    for k in range(order + 1):
-        for l in range(order + 1 - k):
-            a0 = a1 = a2 = a3 = 0.0
-            for b in range(q + 1):
-                f = bv[l, b]
-                a0 += f * row[k, b, 0]
-                a1 += f * row[k, b, 1]
-                a2 += f * row[k, b, 2]
-                a3 += f * row[k, b, 3]
-            aw[k, l, 0] = a0
-            aw[k, l, 1] = a1
-            aw[k, l, 2] = a2
-            aw[k, l, 3] = a3
-    if not rational:
-        for k in range(order + 1):
-            for l in range(order + 1 - k):
-                for c in range(3):
-                    out[k, l, c] = aw[k, l, c]
-        return
-    for k in range(order + 1):
-        for l in range(order + 1 - k):
-            for c in range(3):
-                val = aw[k, l, c]
-                for j in range(1, l + 1):
-                    val -= _binomial(l, j) * aw[0, j, 3] * out[k, l - j, c]
-                for i in range(1, k + 1):
-                    val -= _binomial(k, i) * aw[i, 0, 3] * out[k - i, l, c]
-                    for j in range(1, l + 1):
-                        val -= _binomial(k, i) * _binomial(l, j) * aw[i, j, 3] * out[k - i, l - j, c]
-                out[k, l, c] = val / aw[0, 0, 3]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -97,13 +42,7 @@ def sweep(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, k_from, 
     LOCKED_SHEAR, CIRCLE_MISSES)."""
     ok_, failed_, outside_, wrong_, locked_, misses_ = codes[0], codes[1], codes[2], codes[3], codes[4], codes[5]
     p, q = coef.shape[1] - 1, coef.shape[2] - 1
-    bu = np.empty((2, p + 1))
-    bv = np.empty((2, q + 1))
-    pu = np.empty(p + 1)
-    pv = np.empty(q + 1)
-    row = np.empty((2, q + 1, 4))
-    aw = np.zeros((2, 2, 4))
-    d = np.zeros((2, 2, 3))
+    bu, bv, pu, pv, row, aw, d = _scratch(p, q, 1)
     w2 = w * w
     u_lo, u_hi, v_lo, v_hi = bounds[0], bounds[1], bounds[2], bounds[3]
     half_pi = math.pi / 2
@@ -125,8 +64,8 @@ def sweep(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, k_from, 
             conv = False
             s0 = s1 = s2 = n0 = n1 = n2 = 0.0
             for _ in range(max_iter):
-                _derivatives(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u, v, 1, bu, bv, pu,
-                             pv, row, aw, d)
+                _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u, v, 1, bu, bv,
+                                pu, pv, row, aw, d)
                 s0, s1, s2 = d[0, 0, 0], d[0, 0, 1], d[0, 0, 2]
                 su0, su1, su2 = d[1, 0, 0], d[1, 0, 1], d[1, 0, 2]
                 sv0, sv1, sv2 = d[0, 1, 0], d[0, 1, 1], d[0, 1, 2]
@@ -195,13 +134,7 @@ def divide_hermite(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational,
     limit). Returns (uv (m, 2), xyz (m, 3), t (m,)) of the nodes after O and whether the last step
     converged nowhere before the end of the curve (True: no convergence, to be reported)."""
     p, q = coef.shape[1] - 1, coef.shape[2] - 1
-    bu = np.empty((2, p + 1))
-    bv = np.empty((2, q + 1))
-    pu = np.empty(p + 1)
-    pv = np.empty(q + 1)
-    row = np.empty((2, q + 1, 4))
-    aw = np.zeros((2, 2, 4))
-    d = np.zeros((2, 2, 3))
+    bu, bv, pu, pv, row, aw, d = _scratch(p, q, 1)
     cap = 64
     out_uv = np.empty((cap, 2))
     out_xyz = np.empty((cap, 3))
@@ -229,8 +162,8 @@ def divide_hermite(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational,
             v = pieces[k, 1] + s * (pieces[k, 3] + s * (pieces[k, 5] + s * pieces[k, 7]))
             du = (pieces[k, 2] + s * (2 * pieces[k, 4] + 3 * s * pieces[k, 6])) / h
             dv = (pieces[k, 3] + s * (2 * pieces[k, 5] + 3 * s * pieces[k, 7])) / h
-            _derivatives(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u, v, 1, bu, bv, pu, pv,
-                         row, aw, d)
+            _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u, v, 1, bu, bv, pu,
+                            pv, row, aw, d)
             r0, r1, r2 = d[0, 0, 0] - pk0, d[0, 0, 1] - pk1, d[0, 0, 2] - pk2
             g = _dot(r0, r1, r2, r0, r1, r2) - w2
             c0 = d[1, 0, 0] * du + d[0, 1, 0] * dv
@@ -294,8 +227,8 @@ def _to_uv(su0, su1, su2, sv0, sv1, sv2, x0, x1, x2):  # pragma: no cover - comp
 def _rhs(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, y0, y1, y2, y3, geo, pl0, pl1, pl2,
          sign, o0, o1, o2, h, bu, bv, pu, pv, row, aw, d):  # pragma: no cover - compiled
     """dy/dt of one half guide (_rk4_halves' rhs): a geodesic, or a plane section (normal pl, through o)."""
-    _derivatives(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, y0, y1, 2 if geo else 1, bu, bv,
-                 pu, pv, row, aw, d)
+    _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, y0, y1, 2 if geo else 1, bu,
+                    bv, pu, pv, row, aw, d)
     su0, su1, su2 = d[1, 0, 0], d[1, 0, 1], d[1, 0, 2]
     sv0, sv1, sv2 = d[0, 1, 0], d[0, 1, 1], d[0, 1, 2]
     if geo:  # S'' = Suu u'² + 2 Suv u'v' + Svv v'² + Su u'' + Sv v'' is normal
@@ -345,13 +278,7 @@ def rk4_halves(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, y_s
     t = 0, h, ..., s h (a half frozen after it left the bounds), t_end where each half leaves them."""
     m = y_start.shape[0]
     p, q = coef.shape[1] - 1, coef.shape[2] - 1
-    bu = np.empty((3, p + 1))
-    bv = np.empty((3, q + 1))
-    pu = np.empty(p + 1)
-    pv = np.empty(q + 1)
-    row = np.empty((3, q + 1, 4))
-    aw = np.zeros((3, 3, 4))
-    d = np.zeros((3, 3, 3))
+    bu, bv, pu, pv, row, aw, d = _scratch(p, q, 2)
     u_lo, u_hi, v_lo, v_hi = bounds[0], bounds[1], bounds[2], bounds[3]
     Y = np.empty((nsteps + 1, m, 4))
     DY = np.empty((nsteps + 1, m, 4))

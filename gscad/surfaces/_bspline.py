@@ -214,67 +214,83 @@ def _power_basis(breaks, inv_h, degree, t, order, powers, out):  # pragma: no co
 
 
 @njit(cache=True, nogil=True)
-def _power_kernel(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, u, v, order,
-                  rational, out):  # pragma: no cover - compiled
-    """Fill out (N, order+1, order+1, 3) with the surface derivatives (A4.4 quotient rule if rational)."""
+def _scratch(p, q, order):  # pragma: no cover - compiled
+    """The scratch arrays of :func:`_derivatives_at` for degrees (p, q) up to ``order``: (bu (order+1, p+1),
+    bv (order+1, q+1), pu (p+1,), pv (q+1,), row (order+1, q+1, 4), aw (order+1, order+1, 4)), and
+    d (order+1, order+1, 3), zero, for its derivatives."""
+    return (np.empty((order + 1, p + 1)), np.empty((order + 1, q + 1)), np.empty(p + 1), np.empty(q + 1),
+            np.empty((order + 1, q + 1, 4)), np.zeros((order + 1, order + 1, 4)),
+            np.zeros((order + 1, order + 1, 3)))
+
+
+@njit(cache=True, nogil=True)
+def _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u, v, order, bu, bv, pu, pv,
+                    row, aw, out):  # pragma: no cover - compiled
+    """out[k, l] = ∂^(k+l)S/∂u^k ∂v^l at one point (u, v) for k + l <= order (the other entries untouched),
+    by the power form (A4.4 quotient rule if rational); the caller's scratch bu, bv, pu, pv, row, aw come
+    from :func:`_scratch` (of an order >= ``order``)."""
     p, q = coef.shape[1] - 1, coef.shape[2] - 1
-    bu = np.empty((order + 1, p + 1))
-    bv = np.empty((order + 1, q + 1))
-    pu = np.empty(p + 1)
-    pv = np.empty(q + 1)
-    row = np.empty((order + 1, q + 1, 4))
-    aw = np.zeros((order + 1, order + 1, 4))
-    for n in range(u.shape[0]):
-        iu = _power_basis(ubreaks, u_inv_h, p, u[n], order, pu, bu)
-        iv = _power_basis(vbreaks, v_inv_h, q, v[n], order, pv, bv)
-        cell = iu * n_vspans + iv
-        for k in range(order + 1):
+    iu = _power_basis(ubreaks, u_inv_h, p, u, order, pu, bu)
+    iv = _power_basis(vbreaks, v_inv_h, q, v, order, pv, bv)
+    cell = iu * n_vspans + iv
+    for k in range(order + 1):
+        for b in range(q + 1):
+            a0 = a1 = a2 = a3 = 0.0
+            for a in range(p + 1):
+                f = bu[k, a]
+                a0 += f * coef[cell, a, b, 0]
+                a1 += f * coef[cell, a, b, 1]
+                a2 += f * coef[cell, a, b, 2]
+                a3 += f * coef[cell, a, b, 3]
+            row[k, b, 0] = a0
+            row[k, b, 1] = a1
+            row[k, b, 2] = a2
+            row[k, b, 3] = a3
+    for k in range(order + 1):
+        for l in range(order + 1 - k):
+            a0 = a1 = a2 = a3 = 0.0
             for b in range(q + 1):
-                a0 = a1 = a2 = a3 = 0.0
-                for a in range(p + 1):
-                    f = bu[k, a]
-                    a0 += f * coef[cell, a, b, 0]
-                    a1 += f * coef[cell, a, b, 1]
-                    a2 += f * coef[cell, a, b, 2]
-                    a3 += f * coef[cell, a, b, 3]
-                row[k, b, 0] = a0
-                row[k, b, 1] = a1
-                row[k, b, 2] = a2
-                row[k, b, 3] = a3
+                f = bv[l, b]
+                a0 += f * row[k, b, 0]
+                a1 += f * row[k, b, 1]
+                a2 += f * row[k, b, 2]
+                a3 += f * row[k, b, 3]
+            aw[k, l, 0] = a0
+            aw[k, l, 1] = a1
+            aw[k, l, 2] = a2
+            aw[k, l, 3] = a3
+    if not rational:
         for k in range(order + 1):
             for l in range(order + 1 - k):
-                a0 = a1 = a2 = a3 = 0.0
-                for b in range(q + 1):
-                    f = bv[l, b]
-                    a0 += f * row[k, b, 0]
-                    a1 += f * row[k, b, 1]
-                    a2 += f * row[k, b, 2]
-                    a3 += f * row[k, b, 3]
-                aw[k, l, 0] = a0
-                aw[k, l, 1] = a1
-                aw[k, l, 2] = a2
-                aw[k, l, 3] = a3
+                for c in range(3):
+                    out[k, l, c] = aw[k, l, c]
+        return
+    for k in range(order + 1):  # S = A / w and its derivatives (The NURBS Book, A4.4)
+        for l in range(order + 1 - k):
+            for c in range(3):
+                val = aw[k, l, c]
+                for j in range(1, l + 1):
+                    val -= _binomial(l, j) * aw[0, j, 3] * out[k, l - j, c]
+                for i in range(1, k + 1):
+                    val -= _binomial(k, i) * aw[i, 0, 3] * out[k - i, l, c]
+                    for j in range(1, l + 1):
+                        val -= _binomial(k, i) * _binomial(l, j) * aw[i, j, 3] * out[k - i, l - j, c]
+                out[k, l, c] = val / aw[0, 0, 3]
+
+
+@njit(cache=True, nogil=True)
+def _power_kernel(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, u, v, order,
+                  rational, out):  # pragma: no cover - compiled
+    """Fill out (N, order+1, order+1, 3) with the surface derivatives (zero where k + l > order)."""
+    p, q = coef.shape[1] - 1, coef.shape[2] - 1
+    bu, bv, pu, pv, row, aw, _ = _scratch(p, q, order)
+    for n in range(u.shape[0]):
         for k in range(order + 1):
             for l in range(order + 1 - k, order + 1):
                 for c in range(3):
                     out[n, k, l, c] = 0.0
-        if not rational:
-            for k in range(order + 1):
-                for l in range(order + 1 - k):
-                    for c in range(3):
-                        out[n, k, l, c] = aw[k, l, c]
-            continue
-        for k in range(order + 1):  # S = A / w and its derivatives (The NURBS Book, A4.4)
-            for l in range(order + 1 - k):
-                for c in range(3):
-                    val = aw[k, l, c]
-                    for j in range(1, l + 1):
-                        val -= _binomial(l, j) * aw[0, j, 3] * out[n, k, l - j, c]
-                    for i in range(1, k + 1):
-                        val -= _binomial(k, i) * aw[i, 0, 3] * out[n, k - i, l, c]
-                        for j in range(1, l + 1):
-                            val -= _binomial(k, i) * _binomial(l, j) * aw[i, j, 3] * out[n, k - i, l - j, c]
-                    out[n, k, l, c] = val / aw[0, 0, 3]
+        _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u[n], v[n], order, bu, bv,
+                        pu, pv, row, aw, out[n])
 
 
 @njit(cache=True, inline="always")
