@@ -330,6 +330,9 @@ class AnalysisConfig(_Section):
     #: move the anchors (within 0.3 m, erection stress held) so that the erected grid fits the design surface
     #: (gscad.analysis.match_shape: anchors.csv, match.png; minutes on a large net)
     match_shape: bool = False
+    #: m: with match_shape, also change the length of each bar end beyond its last crossing by up to this
+    #: (the bar cut longer or shorter; analysis/bar_lengths.csv); 0: the bar lengths stay; [0, 2]
+    match_length: float = 0.0
     #: factors of the governing buckling combination solved geometrically nonlinearly (report only; [] = none);
     #: each in (0, 100]
     nonlinear_factors: list = field(default_factory=lambda: [1.0, 1.5])
@@ -541,6 +544,8 @@ RANGES: dict[str, tuple[float, float, bool, str, str]] = {
     "analysis.buckling_min": (1.0, 100.0, False, "", "the smallest acceptable critical load factor, e.g. 3"),
     "analysis.deviation_limit": (1.0, 1e5, False, "", "the largest deviation is span / this, e.g. 100"),
     "analysis.subdivide": (1, 100, False, "", "finite elements per grid segment"),
+    "analysis.match_length": (0.0, 2.0, False, "m", "the largest change of a bar end's length beyond its last "
+                              "crossing that match_shape may make, e.g. 0.1 (0: lengths stay)"),
 }
 
 

@@ -142,9 +142,11 @@ def write_analysis(result: "AnalysisResult", folder: Path, gwa: Path | None = No
         files["checks.json"] = write_json(folder / "checks.json", result.checks.to_dict())
     files["model.gwa"] = gsa.write(result.model, gwa, erected=result.erected, loads=result.loads)
     if getattr(result, "match", None) is not None:  # analysis.match_shape: the anchors moved (engineer G)
-        from gscad.analysis.match_plots import match_figure, write_anchors_csv
+        from gscad.analysis.match_plots import match_figure, write_anchors_csv, write_bar_lengths_csv
 
         files["anchors.csv"] = write_anchors_csv(result.match, folder / "anchors.csv")
+        if "length" in result.match.controls:  # analysis.match_length: the bars cut to new lengths
+            files["bar_lengths.csv"] = write_bar_lengths_csv(result.match, folder / "bar_lengths.csv")
         files["match.png"] = save_figure(match_figure(result.match), folder / "match.png")
     return files
 
@@ -316,6 +318,10 @@ def build_report(design: "Design", files: dict[str, Path]) -> Report:
             if case.kind == "W":
                 ana.append(Row(f"wind case {case.name}", f"{case.description}; cpe: {case.cpe_source}"))
         sections.append(("Structure", ana))
+        match = getattr(design.analysis_result, "match", None)
+        if match is not None:  # analysis.match_shape: before / after, the moves, where the deviation remains
+            sections.append(("Erected to the design surface (analysis.match_shape)",
+                             [Row(k, v) for k, v in match.report_rows()]))
         if ch is not None and any(c.limit_state == "ULS" for c in ch.combinations):
             sections.append(("Governing element (erection + load, ULS stress)", governing_element_rows(ch, e)))
         why = failing_checks(design)

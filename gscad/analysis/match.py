@@ -709,6 +709,53 @@ class MatchResult:
                  f"half of it")
         return line + "\n" + where
 
+    def report_rows(self) -> list[tuple[str, str]]:
+        """(quantity, value) rows of the report's section: the deviation before / after (max, mean), the
+        control moves, the bar length changes, the erection stress change, the optimiser's work (no time:
+        the report is the same bytes for the same design) and where the deviation remains and why it is
+        not reached there."""
+        mm, r = 1e3, self.remaining()
+        m = self.measured
+        rows = [("deviation from the design surface, max", f"{self.deviation_max_before * mm:.1f} -> "
+                 f"{self.deviation_max_after * mm:.1f} mm"),
+                ("deviation from the design surface, mean", f"{self.deviation_mean_before * mm:.1f} -> "
+                 f"{self.deviation_mean_after * mm:.1f} mm")]
+        move = np.linalg.norm(self.targets - self.targets_before, axis=1)
+        per = ", ".join(f"{c} max {np.abs(self.moves[:, j]).max() * mm:.0f} mm" for j, c in enumerate(self.controls)
+                        if c != LENGTH)
+        rows.append(("anchor moves (anchors.csv)", f"max {move.max() * mm:.0f} mm, mean {move.mean() * mm:.0f} mm "
+                     f"({per}); {len(r['anchors_at_bound'])} of {len(move)} anchors on the bound"))
+        if LENGTH in self.controls:
+            dl, bars = self.length_changes(), self.bar_lengths()
+            rows.append(("bar ends beyond the last crossing (bar_lengths.csv)",
+                         f"changed by up to {np.abs(dl).max() * mm:.0f} mm (mean {np.abs(dl).mean() * mm:.0f} mm); "
+                         f"{len(bars)} bars cut to new lengths, total {sum(b['change'] for b in bars) * mm:+.0f} mm"))
+        b, a = self.stress_max_before, self.stress_max_after
+        rows.append(("largest erection stress", f"{b / 1e6:.1f} -> {a / 1e6:.1f} MPa ({100 * (a / b - 1):+.1f} %)"))
+        rows.append(("optimiser", f"{self.iterations} iterations, {self.evaluations} erections; "
+                     + ("converged" if self.success else f"stopped: {self.message}")))
+        # where it remains: the nodes nearer the anchors than the median distance against the farther half
+        near = np.linalg.norm(self.after.nodes[:, None, :2] - self.targets[None, :, :2], axis=2).min(axis=1)
+        cut = float(np.median(near[m]))
+        inner, outer = m & (near > cut), m & (near <= cut)
+        rows.append(("where the deviation remains",
+                     f"largest {r['max'] * mm:.1f} mm at node {r['node']} ({', '.join(f'{c:.2f}' for c in r['at'])}) "
+                     f"m, {near[r['node']]:.2f} m from the nearest anchor; mean {self.deviation_after[outer].mean() * mm:.1f} "
+                     f"mm on the half of the nodes nearer the anchors than {cut:.2f} m, "
+                     f"{self.deviation_after[inner].mean() * mm:.1f} mm on the farther half"))
+        why = []
+        if len(r["anchors_at_bound"]):
+            why.append(f"{len(r['anchors_at_bound'])} anchors want more than the bound")
+        if a >= 0.99 * b:
+            why.append("the erection stress limit (held at its value before) holds the moves back")
+        if not self.success:
+            why.append("the optimiser stopped on its iteration limit")
+        rows.append(("why it is not reached",
+                     "the design surface is not an equilibrium shape of this grid with its anchors within the "
+                     "bounds" + (": " + "; ".join(why) if why else "") + "; the anchors reach the interior only "
+                     "through the bars' bending"))
+        return rows
+
     def anchors_table(self) -> list[dict]:
         """One row per anchor: node, x y z before and after (m), the moves along the controls (m)."""
         rows = []

@@ -135,7 +135,9 @@ def _erect(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
         from gscad.analysis.match import match_shape, outline_frames
 
         say(progress, "moving the anchors so that the erected grid fits the design surface (match_shape)")
-        match = match_shape(model, match_to, erected=erected, frames=outline_frames(model, trimmed))
+        lengths = {"controls": ("along", "across", "height", "length"),
+                   "bound": {"length": a.match_length}} if a.match_length > 0 else {}
+        match = match_shape(model, match_to, erected=erected, frames=outline_frames(model, trimmed), **lengths)
         model, erected = match.model, match.after
     snow, wind = cfg.loads.snow, cfg.loads.wind
     cpe, cpe_source = design_cpe([] if wind is None else wind.cpe)  # the design file's, else the defaults

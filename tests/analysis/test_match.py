@@ -195,6 +195,17 @@ def test_target_that_is_not_an_equilibrium(tmp_path):
     assert where["max"] == pytest.approx(d.max(), rel=1e-6)
     assert np.allclose(where["at"], again.nodes[where["node"]], atol=1e-6)
     assert "largest remaining deviation" in r.summary()
+    # the report's section: the figures of the result, where the deviation sits (nodes nearer the anchors
+    # than the median distance against the others) and why it is not reached
+    rows = dict(r.report_rows())
+    assert rows["deviation from the design surface, max"] == (f"{r.deviation_max_before * 1e3:.1f} -> "
+                                                              f"{r.deviation_max_after * 1e3:.1f} mm")
+    near = np.linalg.norm(again.nodes[:, None, :2] - r.targets[None, :, :2], axis=2).min(axis=1)
+    far = near > np.median(near)
+    assert f"{d[far].mean() * 1e3:.1f} mm on the farther half" in rows["where the deviation remains"]
+    assert f"{d[~far].mean() * 1e3:.1f} mm on the half of the nodes nearer" in rows["where the deviation remains"]
+    assert rows["largest erection stress"].endswith(f"({100 * (r.stress_max_after / r.stress_max_before - 1):+.1f} %)")
+    assert "not an equilibrium shape of this grid" in rows["why it is not reached"]
     # anchors.csv gives the new anchors; the figure's colour scale is the deviation in mm
     write_anchors_csv(r, tmp_path / "anchors.csv")
     table = np.genfromtxt(tmp_path / "anchors.csv", delimiter=",", names=True)
@@ -253,6 +264,7 @@ def test_the_structural_stage_moves_the_anchors_when_asked(tmp_path, monkeypatch
             "analysis": {"nonlinear_factors": [], "buckling": False}}
     assert DesignConfig.from_dict(data).analysis.match_shape is False
     data["analysis"]["match_shape"] = True
+    data["analysis"]["match_length"] = 0.05  # the bar ends' lengths beyond the last crossing too
     cfg = DesignConfig.from_dict(data)
     quick = functools.partial(match_module.match_shape, max_iterations=4)
     monkeypatch.setattr(match_module, "match_shape", quick)
@@ -267,8 +279,12 @@ def test_the_structural_stage_moves_the_anchors_when_asked(tmp_path, monkeypatch
     # the deviation check of the stage is measured on the new shape
     item = next(i for i in result.checks.items if i.name == "deviation")
     assert item.value == pytest.approx(m.deviation_after[m.measured].max(), rel=1e-6)
+    assert m.controls == ("along", "across", "height", "length") and np.all(m.bound == [0.3, 0.3, 0.3, 0.05])
+    assert np.abs(m.length_changes()).max() > 0 and np.abs(m.length_changes()).max() <= 0.05
     files = write_analysis(result, tmp_path)
-    assert files["anchors.csv"].is_file() and files["match.png"].is_file()
+    assert files["anchors.csv"].is_file() and files["match.png"].is_file() and files["bar_lengths.csv"].is_file()
+    with pytest.raises(InputError, match="match_length"):
+        DesignConfig.from_dict({**data, "analysis": {**data["analysis"], "match_length": -0.1}})
     _check_outline_frames(m, meshed.trimmed)
     _check_moved_supports(m, built.fabrication, meshed.trimmed, tmp_path / "fabrication")
 
