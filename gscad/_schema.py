@@ -456,6 +456,28 @@ STRUCTURAL_MODEL = Schema("gscad.structural_model", {
 }, format="gscad.structural_model/1", tag=("type", "StructuralModel"))
 
 
+NONLINEAR_ROW = Schema("nonlinear response row (gscad.stages.nonlinear_path)", {
+    "combination": F("str"), "factor": F("number", lo=0), "converged": F("bool"),
+    "max_displacement": F("number", lo=0), "linear_displacement": F("number", lo=0),
+})
+
+LIMIT_POINT = Schema("limit point of the imperfect structure (gscad.analysis.imperfection.LimitPoint)", {
+    "factor": F("number", lo=0, nullable=True), "cap": F("number", lo=1e-300),
+    "beyond": F("number", lo=0, nullable=True), "amplitude": F("number", lo=0), "sign": F("int", choices=(-1, 1)),
+    "max_displacement": F("number", lo=0), "node": F("int", lo=0), "steps": F("int", lo=0),
+    "newton": F("int", lo=0), "chords": F("int", lo=0), "rtol": F("number", lo=1e-300), "message": F("str"),
+    "combination": F("str"), "linear_factor": F("number", nullable=True),
+    "mode_factor": F("number", nullable=True),
+})
+
+# analysis/nonlinear.json: the nonlinear response of the governing buckling combination at the factors of
+# [analysis] nonlinear_factors, and the first limit point with the [analysis] imperfection (null: not run)
+NONLINEAR = Schema("gscad.nonlinear", {
+    "factors": F("list", item=F("object", schema=NONLINEAR_ROW)),
+    "limit_point": F("object", schema=LIMIT_POINT, nullable=True),
+}, format="gscad.nonlinear/1")
+
+
 def built(where: str, name: str, make: Callable[[], Any]) -> Any:
     """``make()``; its failure (a value the schema let through but the constructor refuses: a guide
     that does not fit its surface, a tube thicker than its radius) an InputError naming the file and

@@ -140,6 +140,10 @@ def write_analysis(result: "AnalysisResult", folder: Path, gwa: Path | None = No
                                        folder / "stress.png")}
     if result.checks is not None:
         files["checks.json"] = write_json(folder / "checks.json", result.checks.to_dict())
+        limit = getattr(result, "limit_point", None)
+        files["nonlinear.json"] = write_json(folder / "nonlinear.json", {
+            "format": "gscad.nonlinear/1", "factors": result.nonlinear,
+            "limit_point": None if limit is None else limit.to_dict()})
     files["model.gwa"] = gsa.write(result.model, gwa, erected=result.erected, loads=result.loads)
     if getattr(result, "match", None) is not None:  # analysis.match_shape: the anchors moved (engineer G)
         from gscad.analysis.match_plots import match_figure, write_anchors_csv, write_bar_lengths_csv
@@ -228,6 +232,17 @@ def governing_element_rows(checks, erected) -> list[Row]:
     return rows
 
 
+def _limit_point_row(lp) -> Row:
+    """The report's row of the first limit point of the imperfect structure (a LimitPoint), beside the linear
+    buckling factor: report only, not in the verdict; marked FAIL when below 1 (the design load not reached)."""
+    what = (f"{lp.amplitude * 1e3:.0f} mm imperfection in the {'+' if lp.sign > 0 else '-'} critical mode of "
+            f"the rod model (its λ_cr {lp.mode_factor:.2f})" if lp.amplitude > 0 else "no imperfection")
+    value = (f"{lp.factor:.2f} x {lp.combination}" if lp.factor is not None
+             else f"no limit point below {lp.cap:.2f} x {lp.combination}")
+    return Row("first limit point, imperfect structure (nonlinear, report only)", f"{value} ({what})",
+               "FAIL" if lp.factor is not None and lp.factor < 1 else "ok")
+
+
 def _verdict(ok: bool | None) -> str:
     return "" if ok is None else ("ok" if ok else "FAIL")
 
@@ -298,6 +313,9 @@ def build_report(design: "Design", files: dict[str, Path]) -> Report:
                     where = ", mode largest at ({:.1f}, {:.1f}, {:.1f}) m".format(*e.nodes[b.buckling_node])
                 ana.append(Row("critical buckling factor", f"{ch.buckling_factor:.2f} (minimum "
                                f"{ch.min_buckling_factor:g}; {b.name}{where})", _verdict(ch.buckling_ok)))
+                lp = getattr(design.analysis_result, "limit_point", None)
+                if lp is not None:
+                    ana.append(_limit_point_row(lp))
             if ch.compliance_ratio is not None:
                 ana.append(Row("stiffness braced / unbraced (work of the loads)", f"{ch.compliance_ratio:.1f}"))
             d = ch.governing("max_displacement")

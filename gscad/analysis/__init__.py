@@ -20,6 +20,7 @@ from gscad.analysis.loads import (
     Combination, LoadCase, LoadSet, combinations, eurocode_loads, mu1, peak_velocity_pressure, self_weight_case,
     snow_cases, tributary, wind_cases,
 )
+from gscad.analysis.imperfection import LimitPoint, imperfect_limit, imperfection_amplitude, limit_point
 from gscad.analysis.match import MatchResult, ShapeMatch, match_shape
 from gscad.analysis.model import FreePart, StructuralModel, Support, restraint_code
 from gscad.analysis.relax import ErectedShape, relax, self_weight_forces
@@ -34,5 +35,6 @@ __all__ = [
     "CheckItem", "Checks", "CombinationResult", "check", "design_deviation", "support_span", "stiffness_ratio",
     "nonlinear_response",
     "match_shape", "MatchResult", "ShapeMatch",
+    "LimitPoint", "limit_point", "imperfect_limit", "imperfection_amplitude",
     "gsa",
 ]

@@ -167,6 +167,8 @@ class AnalysisResult:
     span: float = float("nan")
     deflection_limit: float = float("nan")
     match: Optional[Any] = None  #: MatchResult of ``analysis.match_shape`` (anchors moved), None when off
+    #: gscad.analysis.imperfection.LimitPoint of the imperfect structure (``analysis.imperfection``), None: not run
+    limit_point: Optional[Any] = None
 
 
 @dataclass

@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from gscad.surfaces.surface import Surface
 
 __all__ = ["fabricate", "analyse", "choose_guides", "check_margin", "erection_margin", "nonlinear_path",
+           "nonlinear_checks",
            "unbraced_cut_cells", "trimmed_span"]
 
 
@@ -99,7 +100,8 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
                                 progress)
         if nonlinear:
             say(progress, "nonlinear response of the governing buckling combination")
-            result.nonlinear = nonlinear_path(result, cfg.analysis.nonlinear_factors)
+            result.nonlinear, result.limit_point = nonlinear_checks(result, cfg.analysis.nonlinear_factors,
+                                                                    cfg.analysis.imperfection)
     return result
 
 
@@ -234,7 +236,8 @@ def _choose(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, cands: l
                                       design_surface, progress)
         if analysed.checks is not None:
             say(progress, "structural choice: nonlinear response of the kept candidate")
-            analysed.nonlinear = nonlinear_path(analysed, cfg.analysis.nonlinear_factors, pool)
+            analysed.nonlinear, analysed.limit_point = nonlinear_checks(
+                analysed, cfg.analysis.nonlinear_factors, cfg.analysis.imperfection, pool)
         table = [best.row] + [c.row for c in entries if c is not best]
         return StructuralChoice(best.meshed, best.built, analysed, table)
     finally:
@@ -454,36 +457,59 @@ def nonlinear_path(result: Any, factors: Sequence[float], executor: Any = None) 
     The linear buckling factor assumes small displacements before buckling; a lattice shell may
     instead snap locally at a fraction of it (a jump of the displacement between two factors). Each
     factor is solved from the erected state (no path following), so a jump locates a limit point
-    between two factors only roughly. ``executor`` (a concurrent.futures process pool): the factors after
-    the first are solved there while this process solves the first (the same solves).
+    between two factors only roughly (:func:`nonlinear_checks` follows the path to it). ``executor`` (a
+    concurrent.futures process pool): the factors after the first are solved there while this process
+    solves the first (the same solves).
+    """
+    return nonlinear_checks(result, factors, 0.0, executor)[0]
+
+
+def nonlinear_checks(result: Any, factors: Sequence[float], imperfection: Any = 0.0,
+                     executor: Any = None) -> tuple[list[dict], Any]:
+    """(rows of :func:`nonlinear_path`, LimitPoint or None) of the governing buckling combination: with an
+    ``imperfection`` (``[analysis] imperfection``: "span/N" of ``result.span``, a length in m; 0: none), the
+    first limit point of the rod model with the critical mode of that amplitude as imperfection, up to the
+    linear buckling factor (gscad.analysis.imperfection.imperfect_limit; None for an erection with torsion,
+    whose 4-DOF rods it does not follow). ``executor``: the factors after the first, then the negative sign
+    of the mode, are solved there while this process solves the first factor and the positive sign.
     """
     import numpy as np
 
     from gscad.analysis import frame as fr
     from gscad.analysis.checks import nonlinear_response
+    from gscad.analysis.imperfection import imperfect_limit, imperfection_amplitude
 
     ch, e = result.checks, result.erected
-    if ch is None or ch.buckling_factor is None or not factors:
-        return []
+    if ch is None or ch.buckling_factor is None:
+        return [], None
+    amplitude = imperfection_amplitude(imperfection, float(getattr(result, "span", math.nan)))
     g = ch.governing("buckling_factor")
     G = e.external_loads
     inc = result.loads.forces(g.name) - G
-    lin = fr.linear(fr.build_frame(result.model, e.nodes), inc).max_displacement
-    out = []
     elsewhere = ([] if executor is None else
                  [executor.submit(nonlinear_response, result.model, e, G + float(f) * inc) for f in factors[1:]])
-    for k, f in enumerate(factors):
-        if k == 0 or not elsewhere:
-            r = nonlinear_response(result.model, e, G + float(f) * inc)
-        else:
-            try:
-                r = elsewhere[k - 1].result()
-            except BrokenProcessPool:  # the other process died: solved here
-                r = nonlinear_response(result.model, e, G + float(f) * inc)
+    lin = fr.linear(fr.build_frame(result.model, e.nodes), inc).max_displacement if factors else 0.0
+
+    def row(f: float, r: Any) -> dict:
         d = float(np.linalg.norm(r.nodes - e.nodes, axis=1).max())
-        out.append({"combination": g.name, "factor": float(f), "converged": bool(r.converged),
-                    "max_displacement": d, "linear_displacement": float(f) * lin})
-    return out
+        return {"combination": g.name, "factor": float(f), "converged": bool(r.converged), "max_displacement": d,
+                "linear_displacement": float(f) * lin}
+
+    out = [row(f, nonlinear_response(result.model, e, G + float(f) * inc)) for f in factors[:1 if elsewhere else None]]
+    limit = None
+    if amplitude > 0 and not e.torsion:  # while the other process solves the later factors
+        try:
+            limit = imperfect_limit(result.model, e, G, inc, amplitude, cap=g.buckling_factor, executor=executor,
+                                    name=g.name, linear_factor=g.buckling_factor)
+        except GscadError as exc:  # no stable start or no mode in the rod model: said, the rows still come
+            warnings.warn(f"no limit point of the imperfect structure: {exc}", stacklevel=2)
+    for f, future in zip(factors[1:], elsewhere):
+        try:
+            r = future.result()
+        except BrokenProcessPool:  # the other process died: solved here
+            r = nonlinear_response(result.model, e, G + float(f) * inc)
+        out.append(row(f, r))
+    return out, limit
 
 
 def check_margin(result: Any) -> float:
