@@ -74,6 +74,8 @@ class Frame:
         releases: (E, 12) bool released end DOFs. dofs: (E, 12) global DOF numbers (-1 = released).
         ndof: number of DOFs. fixed: (ndof,) bool restrained DOFs.
         member_of: (e,) int — the model member of each model element.
+        springs: (ndof,) float — support spring stiffness added on the diagonal (the translational
+            springs of the supports, global axes, N/m), or None.
     """
 
     x: np.ndarray
@@ -94,6 +96,7 @@ class Frame:
     n_model: int
     n_model_elements: int
     member_of: np.ndarray | None = None
+    springs: np.ndarray | None = None
 
     @property
     def free(self) -> np.ndarray:
@@ -199,7 +202,8 @@ class Frame:
 
     def stiffness(self) -> sp.csr_matrix:
         L, R = self._geometry()
-        return self._assemble(self._condensed_stiffness(), R)
+        K = self._assemble(self._condensed_stiffness(), R)
+        return K if self.springs is None else (K + sp.diags(self.springs)).tocsr()
 
     def geometric_stiffness(self, N: np.ndarray, free_only: bool = False) -> sp.spmatrix:
         """Geometric stiffness of axial forces N (E,), N tension +: (ndof, ndof) CSR, or the free block CSC.
@@ -398,7 +402,12 @@ def build_frame(
     dofs[rel] = -1
     ndof = 3 * NN + 3 * len(uniq)
     fixed = np.zeros(ndof, dtype=bool)
-    restr = model.restraints()
+    restr = model.rigid_restraints()  # a translation on a spring is free, with the spring's stiffness
+    springs = None
+    if np.any(model.support_springs[:, :3] > 0):
+        springs = np.zeros(ndof)
+        si, sd = np.nonzero(model.support_springs[:, :3] > 0)
+        springs[3 * model.supports[si] + sd] = model.support_springs[si, sd]
     group_node = uniq // M1
     for node in model.supports:
         for fn in [int(node)] + ([layer_node[int(node)]] if int(node) in layer_node else []):
@@ -411,7 +420,7 @@ def build_frame(
     return Frame(x=X, node_of=node_of_arr, elements=elements, model_element=model_element, A=A_f, Iy=Iy_f,
                  Iz=Iz_f, J=J_f, E=model.material.E, G=model.material.G, ref=ref, releases=rel, dofs=dofs,
                  ndof=ndof, fixed=fixed, n_model=n, n_model_elements=model.n_elements,
-                 member_of=model.element_member.copy())
+                 member_of=model.element_member.copy(), springs=springs)
 
 
 @dataclass
@@ -543,6 +552,8 @@ def _result(frame: Frame, K, u, f) -> FrameResult:
     sf[frame.model_element[sel], 1] = ef[sel, 6:]
     r = K @ u - f
     reactions = np.where(frame.fixed[:3 * n].reshape(n, 3), r[:3 * n].reshape(n, 3), 0.0)
+    if frame.springs is not None:  # the springs' forces on the structure
+        reactions = reactions - (frame.springs * u)[:3 * n].reshape(n, 3)
     return FrameResult(displacement=u[:3 * n].reshape(n, 3).copy(), axial_force=sf[:, 1, 0].copy(),
                        moment=np.hypot(sf[..., 4], sf[..., 5]), end_forces=ef, reactions=reactions, u=u,
                        section_forces=sf)

@@ -11,7 +11,11 @@ TITLE.1, UNIT_DATA.1, MAT_ANAL.1 (MAT_ELAS_ISO, 6 parameters; MAT_ELAS_ORTHO, 14
 writes, as in Speckle's GSA 10.1 parser ``specklesystems/speckle-sharp``
 ``ConnectorGSA/GSAProxy/GwaParsers/Materials/Advanced/GsaMatAnalParser.cs`` and BHoM
 ``GSA_Toolkit`` ``GSA_Adapter/Convert/ToGsa/Properties/Material.cs``), PROP_SEC.3, NODE.3, EL.4,
-LIST.1, LOAD_TITLE.2, LOAD_GRAVITY.3, LOAD_NODE.2, TASK.2, ANAL.1, COMBINATION.1, END. Values in SI
+LIST.1, LOAD_TITLE.2, LOAD_GRAVITY.3, LOAD_NODE.2, TASK.2, ANAL.1, COMBINATION.1, END, and for the
+supports AXIS.1 (``num name CART Ox Oy Oz Xx Xy Xz XYx XYy XYz``) and PROP_SPR.4 (``num name colour GENERAL``
+then ``curve stiffness`` for x y z xx yy zz, then the damping ratio), with NODE.3's optional ``axis
+mesh_size spring`` fields after the restraint (the layouts of Speckle's ``GsaAxisParser.cs``,
+``GsaPropSprParser.cs`` and ``GsaNodeParser.cs``, same repository ``ConnectorGSA/GSAProxy/GwaParsers``). Values in SI
 units (N, m, kg, Pa; a .gwa file is always SI, UNIT_DATA only sets GSA's display units, written SI
 too), tab separated, one record a line, numbers written as Python's shortest round-trip repr, so a
 file reads back bit for bit and the same model always gives the same bytes. Written atomically.
@@ -35,6 +39,13 @@ a rectangle ``STD R d b``: GSA's Iyy = b d³/12 is the normal bending I_n): the 
 material directors when the run had torsion, else the surface normal of the nodes (the tributary
 area vectors of :func:`gscad.analysis.loads.tributary`). An element counts as vertical when its plan
 length is under :data:`VERTICAL_TOL` of its length [unverified against GSA's own tolerance setting].
+
+Supports (gscad.analysis.model.Support): a node's restraint holds the DOFs the support holds rigidly; a
+spring frees its DOF and puts a PROP_SPR.4 stiffness on it (GSA applies node springs and restraints in
+the node's axis). A clamp with a given frame (a section normal, a tilt or rotational springs) gets its
+own AXIS.1: x along the clamp tangent (away from the support, tilted, in the model's geometry), y on
+the section's n axis (turned by the imposed rotation about the tangent), z = x × y; its rotational
+springs (k_t, k_n, k_g) are then the xx, yy, zz stiffnesses. Other supports are written in global axes.
 
 The GSA model is the frame of gscad.analysis.frame: with an eccentricity e > 0 each crossing is two
 nodes joined by a connector element released in torsion (the swivel coupler); bracing members are
@@ -293,6 +304,20 @@ def _check_releases(v: dict) -> str | None:
     return None
 
 
+def _check_axis(v: dict) -> str | None:
+    x = np.array([v["x_x"], v["x_y"], v["x_z"]])
+    xy = np.array([v["xy_x"], v["xy_y"], v["xy_z"]])
+    if not np.linalg.norm(np.cross(x, xy)) > 1e-9 * np.linalg.norm(x) * np.linalg.norm(xy):
+        return "the x direction and the xy-plane direction are zero or parallel: they must span a plane"
+    return None
+
+
+def _check_spring(v: dict) -> str | None:
+    if not any(v[f"k_{d}"] > 0 for d in _DOFS):
+        return "a spring property needs at least one stiffness > 0"
+    return None
+
+
 def _check_anal(v: dict) -> str | None:
     for t in v["desc"].split(" + "):
         if not re.fullmatch(r"(-?[0-9.]+(?:e[-+]?[0-9]+)?)?L[0-9]+", t):
@@ -332,7 +357,15 @@ RECORDS: dict[str, _Record | _Variants] = {
                            _Const("ref_point", "CENTROID"), _Const("off_y", "0"), _Const("off_z", "0"))),
     "NODE.3": _Record((_Int("num"), _Text("name"), _Const("colour", "NO_RGB"), _Num("x"), _Num("y"), _Num("z"),
                        _Pattern("restraint", r"free|fix|(?=.)x?y?z?(xx)?(yy)?(zz)?", "a restraint code "
-                                "(free, fix or x y z xx yy zz in that order, e.g. xyz)")), optional=1),
+                                "(free, fix or x y z xx yy zz in that order, e.g. xyz)"),
+                       _Pattern("axis", r"GLOBAL|[1-9][0-9]*", "GLOBAL or an AXIS.1 number"),
+                       _Const("mesh_size", "0"), _Int("spring")), optional=4),
+    "AXIS.1": _Record((_Int("num"), _Text("name"), _Const("type", "CART"), _Num("ox"), _Num("oy"), _Num("oz"),
+                       _Num("x_x"), _Num("x_y"), _Num("x_z"), _Num("xy_x"), _Num("xy_y"), _Num("xy_z")),
+                      check=_check_axis),
+    "PROP_SPR.4": _Record((_Int("num"), _Text("name"), _Const("colour", "NO_RGB"), _Const("type", "GENERAL"))
+                          + tuple(f for d in _DOFS for f in (_Const(f"curve_{d}", "0"), _Num(f"k_{d}", 0.0)))
+                          + (_Num("damping", 0.0, 1.0),), check=_check_spring),
     "EL.4": _Variants(11, {
         "NO_RLS": _Record(_COMMON_EL + (_Const("releases", "NO_RLS"),) + _OFFSETS),
         "RLS": _Record(_COMMON_EL + (_Const("releases", "RLS"), _Pattern("rls_1", "[FR]{6}", "6 of F|R"),
@@ -478,6 +511,68 @@ def _section_axes(model: StructuralModel, nodes: np.ndarray, erected: ErectedSha
     return n_axis
 
 
+def _support_records(model: StructuralModel, n_frame: int, node_of: np.ndarray):
+    """The supports as GSA records: (n_frame, 6) restraint flags in each node's axis, {frame node: AXIS
+    number}, {frame node: PROP_SPR number}, the axes [(origin, x, xy) (3,) each], the spring stiffnesses
+    [(6,) in the node's axis]. A split crossing's second node (eccentricity) shares its support's
+    restraint and axis; the spring goes on the model node only."""
+    from gscad.analysis._twist import _rotate, clamp_frames
+
+    restr = model.rigid_restraints()
+    flags = np.zeros((n_frame, 6), dtype=bool)
+    axis_of: dict[int, int] = {}
+    spring_of: dict[int, int] = {}
+    axes: list = []
+    springs: list = []
+    ksp = model.support_springs
+    framed = [s for s in range(len(model.supports))
+              if np.all(np.isfinite(model.support_normals[s])) or np.any(model.support_rotations[s] != 0)
+              or np.any(ksp[s, 3:] > 0)]
+    frm = {}
+    if framed:
+        el, ct = [], []
+        for s in framed:
+            node = model.supports[s]
+            j = int(np.flatnonzero((model.elements == node).any(axis=1))[0])
+            t = model.support_tangents[s]
+            if not np.all(np.isfinite(t)):
+                other = model.elements[j, 1] if model.elements[j, 0] == node else model.elements[j, 0]
+                t = model.nodes[other] - model.nodes[node]
+            el.append(j)
+            ct.append(t / np.linalg.norm(t))
+        E = model.n_elements
+        F = clamp_frames(model, np.array(framed), np.array(el), np.array(ct), model.elements[:, 0],
+                         model.elements[:, 1], np.arange(E))
+        for k, s in enumerate(framed):
+            t, nv = F[k, 0], F[k, 1]
+            nv = _rotate(nv[None], t[None], np.array([model.support_rotations[s, 0]]))[0]
+            frm[s] = (t, nv)
+    for s, node in enumerate(model.supports):
+        code = restr[node].copy()
+        stiff = np.zeros(6)
+        stiff[:3] = ksp[s, :3]
+        if s in frm:
+            where = f"support {s} (node {int(node)})"
+            if len(set(code[:3].tolist())) > 1 or len(set(ksp[s, :3].tolist())) > 1:
+                raise ExportError(f"{where}: GSA applies node restraints and springs in the node's axis; a clamp "
+                                  "with its own frame must hold x, y and z alike (all rigid, or one spring "
+                                  "stiffness on all three)")
+            stiff[3:] = ksp[s, 3:]
+            code[3:] &= ~(stiff[3:] > 0)
+            t, nv = frm[s]
+            axes.append((model.nodes[node], t, nv))
+            for i in np.r_[node, np.flatnonzero(node_of == node)]:
+                axis_of[int(i)] = len(axes)
+        for i in np.r_[node, np.flatnonzero(node_of == node)]:
+            flags[i] = code
+        if np.any(stiff > 0):
+            key = tuple(stiff.tolist())
+            if key not in springs:
+                springs.append(key)
+            spring_of[int(node)] = springs.index(key) + 1
+    return flags, axis_of, spring_of, axes, springs
+
+
 def _clean(name: str) -> str:
     return re.sub(r"[\t\r\n!]", " ", str(name))
 
@@ -536,15 +631,20 @@ def gwa_text(model: StructuralModel, erected: ErectedShape | None = None, loads:
         conn_prop = len(secs) + 1
         lines.append(_line("PROP_SEC.3", num=conn_prop, name="connectors", anal=1,
                            desc=model.section.gsa_description()))
-    restr = model.restraints()
-    node_flags = np.zeros((len(frame.x), 6), dtype=bool)
-    for s in model.supports:
-        node_flags[s] = restr[s]
-        node_flags[frame.node_of == s] = restr[s]
+    node_flags, axis_of, spring_of, axes, springs = _support_records(model, len(frame.x), frame.node_of)
+    for k, (o, ex, ey) in enumerate(axes, start=1):
+        lines.append(_line("AXIS.1", num=k, name=f"support {k}", ox=o[0], oy=o[1], oz=o[2], x_x=ex[0], x_y=ex[1],
+                           x_z=ex[2], xy_x=ey[0], xy_y=ey[1], xy_z=ey[2]))
+    for k, stiff in enumerate(springs, start=1):
+        lines.append(_line("PROP_SPR.4", num=k, name=f"support spring {k}", damping=0.0,
+                           **{f"k_{d}": float(v) for d, v in zip(_DOFS, stiff)}))
     for i, p in enumerate(frame.x):
         code = _restraint(node_flags[i])
+        extra = {}
+        if i in axis_of or i in spring_of:
+            extra = {"axis": str(axis_of.get(i, "GLOBAL")), "spring": spring_of.get(i)}
         lines.append(_line("NODE.3", num=i + 1, name="", x=p[0], y=p[1], z=p[2],
-                           restraint=None if code == "free" else code))
+                           restraint=None if code == "free" and not extra else code, **extra))
     me = frame.model_element
     target = np.zeros((len(frame.elements), 3))
     target[me >= 0] = _section_axes(model, nodes, erected)[me[me >= 0]]
@@ -562,7 +662,7 @@ def gwa_text(model: StructuralModel, erected: ErectedShape | None = None, loads:
         lines.append(_line("EL.4", num=e + 1, name="", type="BEAM", prop=prop, group=group, node_1=int(p) + 1,
                            node_2=int(q) + 1, orient_angle=float(angle[e]), **rls))
     lines.append(_line("LIST.1", num=1, name="supports", type="NODE",
-                       list=_ranges([i + 1 for i in range(len(frame.x)) if node_flags[i].any()])))
+                       list=_ranges([i + 1 for i in range(len(frame.x)) if node_flags[i].any() or i in spring_of])))
     cases = loads.cases if loads is not None else []
     sw = self_weight_forces(model)
     gravity = {"name": "", "elements": "all", "nodes": "all", "gx": 0.0, "gy": 0.0, "gz": -1.0}
@@ -617,6 +717,9 @@ class GwaFile:
     ``materials[num]``: the MAT_ANAL.1 fields by name (``model`` MAT_ELAS_ISO: E, nu, G, rho, ...;
     MAT_ELAS_ORTHO: Ex, Ey, Ez, nuxy, nuyz, nuzx, Gxy, Gyz, Gzx, rho, ...). ``units``: quantity ->
     (unit, factor from SI). ``elements[num]``: type, prop, group, topo, releases, orient_angle (deg).
+    ``node_axes[node]`` / ``node_springs[node]``: the AXIS.1 / PROP_SPR.4 number of a node that has one;
+    ``axes[num]``: origin, x, xy (3,) each; ``springs[num]``: (6,) stiffnesses x y z (N/m) xx yy zz
+    (N·m/rad) in the node's axis.
     """
 
     title: str = ""
@@ -624,6 +727,10 @@ class GwaFile:
     materials: dict[int, dict] = field(default_factory=dict)
     sections: dict[int, dict] = field(default_factory=dict)
     nodes: dict[int, tuple[np.ndarray, str]] = field(default_factory=dict)
+    node_axes: dict[int, int] = field(default_factory=dict)
+    node_springs: dict[int, int] = field(default_factory=dict)
+    axes: dict[int, dict] = field(default_factory=dict)
+    springs: dict[int, np.ndarray] = field(default_factory=dict)
     elements: dict[int, dict] = field(default_factory=dict)
     lists: dict[int, dict] = field(default_factory=dict)
     load_titles: dict[int, dict] = field(default_factory=dict)
@@ -700,6 +807,16 @@ def read(path: str | Path) -> GwaFile:
             g.sections[v["num"]] = {"name": v["name"], "material": v["mat"], "anal": v["anal"], "desc": v["desc"]}
         elif key == "NODE.3":
             g.nodes[v["num"]] = (np.array([v["x"], v["y"], v["z"]]), v.get("restraint", "free"))
+            if v.get("axis", "GLOBAL") != "GLOBAL":
+                g.node_axes[v["num"]] = int(v["axis"])
+            if "spring" in v:
+                g.node_springs[v["num"]] = v["spring"]
+        elif key == "AXIS.1":
+            g.axes[v["num"]] = {"origin": np.array([v["ox"], v["oy"], v["oz"]]),
+                                "x": np.array([v["x_x"], v["x_y"], v["x_z"]]),
+                                "xy": np.array([v["xy_x"], v["xy_y"], v["xy_z"]])}
+        elif key == "PROP_SPR.4":
+            g.springs[v["num"]] = np.array([v[f"k_{d}"] for d in _DOFS])
         elif key == "EL.4":
             rls = (v["rls_1"], v["rls_2"]) if v["releases"] == "RLS" else ("FFFFFF", "FFFFFF")
             g.elements[v["num"]] = {"type": v["type"], "prop": v["prop"], "group": v["group"],
@@ -733,6 +850,13 @@ def read(path: str | Path) -> GwaFile:
     for num, sec in g.sections.items():
         if sec["anal"] not in g.materials:
             raise InputError(f"section {num} refers to material {sec['anal']}, which the file does not define")
+    for nd, ax in g.node_axes.items():
+        if ax not in g.axes:
+            raise InputError(f"node {nd} refers to axis {ax}, which the file does not define (AXIS.1)")
+    for nd, sp_ in g.node_springs.items():
+        if sp_ not in g.springs:
+            raise InputError(f"node {nd} refers to spring property {sp_}, which the file does not define "
+                             "(PROP_SPR.4)")
     for num, el in g.elements.items():
         for nd in el["topo"]:
             if nd not in g.nodes:

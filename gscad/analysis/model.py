@@ -361,11 +361,26 @@ class StructuralModel:
     def rigid_restraints(self) -> np.ndarray:
         """(n, 6) bool rigidly held degrees of freedom: the support codes, less the translations held by a
         spring. (A rotational spring acts in series with a clamp's held rotations: see Support.)"""
+        self._sync_support_arrays()
         out = np.zeros((self.n_nodes, 6), dtype=bool)
         for s, (node, kind) in enumerate(zip(self.supports, self.support_kinds)):
             out[node] = restraint_code(kind)
             out[node, :3] &= ~(self.support_springs[s, :3] > 0)
         return out
+
+    def _sync_support_arrays(self) -> None:
+        """After ``supports`` was changed in place: support_normals / rotations / springs back to one row
+        per support (their defaults), or InputError if they held values for the old supports."""
+        s = len(self.supports)
+        for name, cols, default in (("support_normals", 3, np.nan), ("support_rotations", 3, 0.0),
+                                    ("support_springs", 6, 0.0)):
+            arr = getattr(self, name)
+            if arr is not None and arr.shape == (s, cols):
+                continue
+            if arr is not None and not (np.all(np.isnan(arr)) if default != default else not np.any(arr)):
+                raise InputError(f"{name} has {len(arr)} rows for {s} supports: set it again after changing "
+                                 "the supports")
+            setattr(self, name, np.full((s, cols), default))
 
     def span(self) -> float:
         """Largest horizontal extent of the nodes, m."""

@@ -298,7 +298,8 @@ def relax(
             ``"start"``: the start geometry (``start`` or model.nodes) is the stress-free shape — its
             element lengths, curvatures and twists (pre-curved members; turns torsion on).
         support_rotations: (s,) float, rad — rotation imposed on the frame of each clamped support about
-            the bar tangent pointing away from the support (right-hand rule), applied in the ``steps``
+            the bar tangent pointing away from the support (right-hand rule; added to the model's
+            ``support_rotations[:, 0]``), applied in the ``steps``
             like the support displacements (turns torsion on; ignored at supports free in twist).
         directors: (e, 3) float — start material directors of the elements (the sections' n axes), e.g.
             ``ErectedShape.directors`` to continue a torsion run from its equilibrium (``start`` = its
@@ -322,10 +323,14 @@ def relax(
     Crossings are ball joints in both models: the families share a node, a force passes but no moment
     and no torque (a hinge about the connector axis, which would pass the torque about it, is not
     modelled). A clamped support fixes the end element's tangent (``model.support_tangents``) and, in the
-    torsion model, its material frame: the end element's frame at the model's geometry (model.nodes,
-    n axis along the net's normal) turned onto the support tangent, then by ``support_rotations``. A
-    support code that frees the rotation about the bar axis leaves the twist free; one that holds it
-    but frees a bending rotation holds only the twist (:func:`gscad.analysis._twist.end_restraints`).
+    torsion model, its material frame: the support's section normal (``model.support_normals``), else the
+    end element's frame at the model's geometry (model.nodes, n axis along the net's normal) turned onto
+    the support tangent; tilted by ``model.support_rotations`` about the section axes (both models, at
+    once), then turned about the tangent by ``model.support_rotations`` and ``support_rotations`` (in the
+    steps). Support springs (``model.support_springs``, :class:`gscad.analysis.model.Support`) enter the
+    energy of both models; a spring's force is its support's reaction. A support code that frees the
+    rotation about the bar axis leaves the twist free; one that holds it but frees a bending rotation
+    holds only the twist (:func:`gscad.analysis._twist.end_restraints`).
     """
     if int(steps) < 1:
         raise InputError(f"steps {steps} must be >= 1")

@@ -124,6 +124,10 @@ def test_every_line_is_the_table_s(tmp_path):
     # the writer formats through RECORDS and the reader parses through it: every written line parses,
     # and formatting the parsed values again gives the same line (one table, no second grammar)
     model = _grid(e=0.068)
+    # a clamp on a torsional spring (its own AXIS.1 and PROP_SPR.4) and a pin on a vertical spring
+    model.support_kinds[0] = "clamped"
+    model.support_springs[0, 3] = 50.0
+    model.support_springs[1, 2] = 1e5
     text = gsa.gwa_text(model, loads=eurocode_loads(model, sk=450.0, vb=26.0))
     keys = set()
     for ln, line in enumerate(text.splitlines(), start=1):

@@ -241,3 +241,85 @@ def test_bad_supports_say_what_to_change():
             Support((0, 0, 0), "clamped", tangent=(1, 0, 0), normal=(1, 0, 1))])
     with pytest.raises(InputError, match="as a point"):
         StructuralModel.from_members([_bar(4)], TUBE, MAT, supports=[Support(0, "clamped")])
+
+
+def _supported_bar():
+    # a clamp on edge with rotational springs about t and g, a pin on a vertical spring
+    return StructuralModel.from_members([_bar(4)], TUBE, MAT, supports=[
+        Support((0, 0, 0), "clamped", normal=(0, 1, 0), rotations=(0.2, 0.0, 0.0),
+                rotational_springs=(10.0, 0.0, 20.0)),
+        Support((L, 0, 0), "pinned", springs=(0.0, 0.0, 1e4))])
+
+
+def test_gsa_writes_restraints_springs_and_axes(tmp_path):
+    from gscad.analysis import gsa
+
+    model = _supported_bar()
+    path = gsa.write(model, tmp_path / "s.gwa")
+    g = gsa.read(path)
+    # the clamp: its own axis (x = tangent, y = the section normal turned by 0.2 rad about x), the rotations
+    # about x and z on springs (free in the restraint), yy rigid; the pin: z on the spring, x y rigid
+    assert g.nodes[1][1] == "xyzyy" and g.node_axes[1] == 1
+    ax = g.axes[1]
+    np.testing.assert_allclose(ax["x"], [1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(ax["xy"], [0, np.cos(0.2), np.sin(0.2)], atol=1e-15)
+    np.testing.assert_array_equal(g.springs[g.node_springs[1]], [0, 0, 0, 10.0, 0, 20.0])
+    last = len(g.nodes)
+    assert g.nodes[last][1] == "xy" and last not in g.node_axes
+    np.testing.assert_array_equal(g.springs[g.node_springs[last]], [0, 0, 1e4, 0, 0, 0])
+    assert g.lists[1]["items"] == [1, last]
+    # every line is the table's (the reader's values re-formatted give the same line)
+    for ln, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if line and not line.startswith("!"):
+            f = line.split("\t")
+            assert gsa._line(f[0], **gsa._parse(f[0], f[1:], ln)) == line
+
+
+@pytest.mark.parametrize("old,new,match", [
+    ("AXIS.1", "AXIS.1\t1\ts\tCART\t0\t0\t0\t1\t0\t0\t2\t0\t0", "parallel"),
+    ("PROP_SPR.4\t1", "PROP_SPR.4\t1\ts\tNO_RGB\tGENERAL" + "\t0\t0" * 6 + "\t0", "at least one stiffness"),
+    ("PROP_SPR.4\t1", "PROP_SPR.4\t1\ts\tNO_RGB\tGENERAL" + "\t0\t-5" * 6 + "\t0", "outside"),
+    ("NODE.3\t1\t", "NODE.3\t1\t\tNO_RGB\t0\t0\t0\tfix\tLOCAL", "GLOBAL or an AXIS.1 number"),
+])
+def test_gsa_reader_refuses_bad_support_records(tmp_path, old, new, match):
+    from gscad.analysis import gsa
+
+    lines = gsa.gwa_text(_supported_bar()).splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith(old))
+    lines[i] = new
+    (tmp_path / "bad.gwa").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with pytest.raises(InputError, match=f"line {i + 1}: .*{match}"):
+        gsa.read(tmp_path / "bad.gwa")
+    # a node that names a spring property the file does not define
+    lines = gsa.gwa_text(_supported_bar()).splitlines()
+    lines = [ln for ln in lines if not ln.startswith("PROP_SPR.4\t2")]
+    (tmp_path / "bad2.gwa").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    with pytest.raises(InputError, match="spring property 2, which the file does not define"):
+        gsa.read(tmp_path / "bad2.gwa")
+
+
+def test_gsa_refuses_a_framed_clamp_with_unequal_translations():
+    from gscad.analysis import gsa
+    from gscad.errors import ExportError
+
+    model = StructuralModel.from_members([_bar(4)], TUBE, MAT, supports=[
+        Support((0, 0, 0), "clamped", normal=(0, 1, 0), springs=(0.0, 0.0, 1e4))])
+    with pytest.raises(ExportError, match="hold x, y and z alike"):
+        gsa.gwa_text(model)
+
+
+def test_linear_frame_spring_support():
+    # the linear frame (gscad.analysis.frame) takes the same translational spring: a cantilever whose tip
+    # stands on a vertical spring k, loaded there by P: the tip's bending stiffness 3 EI / L³ and k in
+    # parallel; the spring carries P k / (k + 3 EI / L³), reported as the reaction
+    from gscad.analysis.frame import build_frame, linear
+
+    k, P = 2.0e4, 10.0
+    model = StructuralModel.from_members([_bar()], TUBE, MAT, supports=[
+        Support((0, 0, 0), "clamped"), Support((L, 0, 0), "y", springs=(0.0, 0.0, k))])
+    f = np.zeros((model.n_nodes, 3))
+    f[-1, 2] = -P
+    res = linear(build_frame(model, model.nodes), f)
+    kb = 3 * EI / L**3
+    assert res.reactions[-1, 2] == pytest.approx(P * k / (k + kb), rel=1e-9)
+    assert res.displacement[-1, 2] == pytest.approx(-P / (k + kb), rel=1e-9)
