@@ -101,7 +101,7 @@ def analyse(cfg: DesignConfig, trimmed: "TrimmedGrid", built: FabricationResult,
         if nonlinear:
             say(progress, "nonlinear response of the governing buckling combination")
             result.nonlinear, result.limit_point = nonlinear_checks(result, cfg.analysis.nonlinear_factors,
-                                                                    cfg.analysis.imperfection)
+                                                                    cfg.analysis.imperfection, progress=progress)
     return result
 
 
@@ -237,7 +237,7 @@ def _choose(cfg: DesignConfig, dom: DomainResult, searched: MeshResult, cands: l
         if analysed.checks is not None:
             say(progress, "structural choice: nonlinear response of the kept candidate")
             analysed.nonlinear, analysed.limit_point = nonlinear_checks(
-                analysed, cfg.analysis.nonlinear_factors, cfg.analysis.imperfection, pool)
+                analysed, cfg.analysis.nonlinear_factors, cfg.analysis.imperfection, pool, progress)
         table = [best.row] + [c.row for c in entries if c is not best]
         return StructuralChoice(best.meshed, best.built, analysed, table)
     finally:
@@ -465,13 +465,14 @@ def nonlinear_path(result: Any, factors: Sequence[float], executor: Any = None) 
 
 
 def nonlinear_checks(result: Any, factors: Sequence[float], imperfection: Any = 0.0,
-                     executor: Any = None) -> tuple[list[dict], Any]:
+                     executor: Any = None, progress: Progress = False) -> tuple[list[dict], Any]:
     """(rows of :func:`nonlinear_path`, LimitPoint or None) of the governing buckling combination: with an
     ``imperfection`` (``[analysis] imperfection``: "span/N" of ``result.span``, a length in m; 0: none), the
     first limit point of the rod model with the critical mode of that amplitude as imperfection, up to the
     linear buckling factor (gscad.analysis.imperfection.imperfect_limit; None for an erection with torsion,
     whose 4-DOF rods it does not follow). ``executor``: the factors after the first, then the negative sign
     of the mode, are solved there while this process solves the first factor and the positive sign.
+    ``progress``: a line before the limit-point search.
     """
     import numpy as np
 
@@ -498,6 +499,8 @@ def nonlinear_checks(result: Any, factors: Sequence[float], imperfection: Any = 
     out = [row(f, nonlinear_response(result.model, e, G + float(f) * inc)) for f in factors[:1 if elsewhere else None]]
     limit = None
     if amplitude > 0 and not e.torsion:  # while the other process solves the later factors
+        say(progress, f"first limit point with a {amplitude * 1e3:.0f} mm imperfection in the critical mode "
+                      "(both signs)")
         try:
             limit = imperfect_limit(result.model, e, G, inc, amplitude, cap=g.buckling_factor, executor=executor,
                                     name=g.name, linear_factor=g.buckling_factor)
