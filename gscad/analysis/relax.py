@@ -834,12 +834,15 @@ def _continuation(path, x, steps: int):
             goal = tol if m == 1.0 else max(tol, 1e-3 * r0)
             trial, k, res = path.newton(trial, goal, r0, shift, NEWTON_STEPS, dr_it + nit)
             nit += k
-            if res <= goal and m == 1.0:  # the tolerance of the equilibrium reached
+            if m == 1.0:  # the tolerance of the equilibrium reached, whether or not the start's was met
+                # (the start's forces can be smaller than the equilibrium's: on the demo grid at
+                # rtol = atol = 1e-10 Newton ends at 1.8e-7 N, under the equilibrium's 3.5e-7 N but not the
+                # start's 1.0e-7 N, and the step went to dynamic relaxation)
                 tol = path.tolerance(trial)
-                if res > tol:
+                if tol < res <= goal:
                     trial, k, res = path.newton(trial, tol, res, None, NEWTON_STEPS, dr_it + nit)
                     nit += k
-                    goal = tol
+                goal = tol
             if res <= goal:
                 x, mu, dmu = trial, m, 2.0 * dmu
                 continue
