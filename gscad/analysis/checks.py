@@ -356,7 +356,7 @@ def check(
         res = fr._result(frame, K, u, f)
         sigma = combined_stress(model, erected, res)
         worst = int(np.argmax(sigma))
-        own = getattr(erected, "section_forces", None)
+        own = _erection_section_forces(erected)
         forces = None if own is None else (own[worst] + res.section_forces[worst]).tolist()
         bf = None
         bnode = -1
@@ -484,15 +484,24 @@ def section_stress(model: StructuralModel, forces: np.ndarray) -> np.ndarray:
     return np.sqrt(sigma ** 2 + 3.0 * tau ** 2)
 
 
+def _erection_section_forces(erected: ErectedShape) -> np.ndarray | None:
+    """(e, 2, 6) the erection's section forces, or None when it has none: an erected state read from a file
+    written before they were kept (None, or zeros where the axial forces or moments are not)."""
+    own = getattr(erected, "section_forces", None)
+    if own is None or (not np.any(own) and (np.any(erected.axial_force) or np.any(erected.moment))):
+        return None
+    return own
+
+
 def combined_stress(model: StructuralModel, erected: ErectedShape, result: fr.FrameResult) -> np.ndarray:
     """(e,) stress of erection + load, Pa, the larger of the two ends of every element.
 
     The section forces of the erection (``ErectedShape.section_forces``) and of the load (``result``, a frame
     built on the erection's section axes) are added component by component at the same element end, then
     :func:`section_stress`. An erection without section forces (read from a file written before they were
-    kept) gives the former bound |N_e + N_l| / A + (|M_e| + |M_l|) v / I (moments added by size).
+    kept: None or all zeros with forces in ``axial_force`` or ``moment``) gives the former bound |N_e + N_l| / A + (|M_e| + |M_l|) v / I (moments added by size).
     """
-    own = getattr(erected, "section_forces", None)
+    own = _erection_section_forces(erected)
     if own is not None:
         return section_stress(model, own + result.section_forces).max(axis=1)
     A, inertia, _, v, _ = model.element_sections()

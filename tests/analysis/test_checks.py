@@ -167,16 +167,19 @@ def test_combined_stress_adds_the_moments_of_the_same_element_end():
     # an erection without section forces (a file written before they were kept): the ULS stress of a
     # combination, recomputed element by element and end by end from the erected moments and an
     # independent linear solve of the increment: max over ends of |N_e + N_l| / A + (M_e + M_l) v / I;
-    # never above the old bound (larger end + larger end)
+    # never above the old bound (larger end + larger end). Such a file reads as None or as zeros.
     m = _braced_grid()
     er = relax(m, self_weight=True)
-    er.section_forces = None
+    er.section_forces = np.zeros((m.n_elements, 2, 6))
     F = np.zeros((m.n_nodes, 3))
     F[:, 0] = 50.0
     F[:, 2] = -100.0
     loads = LoadSet([LoadCase("G", "G", er.external_loads), LoadCase("W", "W", F)],
                     [Combination("ULS W", "ULS", {"G": 1.0, "W": 1.5})])
     res = check(m, er, loads, buckling=False)
+    er.section_forces = None
+    assert check(m, er, loads, buckling=False).combinations[0].max_stress == res.combinations[0].max_stress
+    assert res.combinations[0].section_forces is None
     lin = fr.linear(fr.build_frame(m, er.nodes), 1.5 * F)
     A, inertia, _, v, _ = m.element_sections()
     best = 0.0
