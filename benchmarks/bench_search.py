@@ -82,6 +82,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=1000)
     ap.add_argument("--pitches", default="1.0")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3, help="repeats of the serial, pool and dask runs")
     ap.add_argument("--no-dask", action="store_true", help="skip the dask LocalCluster run")
     ap.add_argument("--dask-defaults", action="store_true",
                     help="also run on a LocalCluster with dask's default worker config")
@@ -89,6 +90,7 @@ def main() -> None:
     nw = args.workers
 
     import gscad.compass._search_engine as engine
+    import gscad.compass.search as search
     from gscad.compass.search import DASK_WORKER_CONFIG, SearchSpace, search_guides
     from gscad.data import demo
 
@@ -145,14 +147,16 @@ def main() -> None:
     print(f"ceiling_ratio: {many / one:.2f} (the most {nw} workers can gain over 1 right now; "
           f"sched_autogroup_enabled = {autogroup})")
 
-    for pitch in (float(p) for p in args.pitches.split(",")):
+    ratios: dict = {}  # (pitch, run name) -> the ratio of each repeat
+    for pitch, rep in ((float(p), r) for p in args.pitches.split(",") for r in range(1, args.repeat + 1)):
         runs = [("serial", {"max_workers": 1}), (f"pool_{nw}", {"max_workers": nw})]
         runs += [(name, {"scheduler": client}) for name, (client, _) in clients.items()]
         walls, tables = {}, {}
+        print(f"repeat: {rep} of {args.repeat} (pitch {pitch:g} m; the runs of a repeat follow each other)")
         for name, how in runs:
             tag = f"pitch_{pitch:g}m_{name}"
-            evaluating = [0.0]
-            real = engine._evaluate
+            evaluating, tail = [0.0], [0.0]
+            real, real_finish = engine._evaluate, search._finish
             if name == "serial":  # the time spent evaluating trials (the rest is the serial fraction)
                 def timed(problem, group, _real=real):
                     t0 = time.perf_counter()
@@ -161,6 +165,15 @@ def main() -> None:
                     return out
 
                 engine._evaluate = timed
+
+            def finish(*a, _real=real_finish, **k):  # the tail: the exact rebuild of the best, the trim
+                t0 = time.perf_counter()
+                try:
+                    return _real(*a, **k)
+                finally:
+                    tail[0] = time.perf_counter() - t0
+
+            search._finish = finish
             client = clients[name][0] if name in clients else None
             w0 = sum(client.run(_worker_cpu).values()) if client is not None else 0.0
             t0 = _thread_cpu(client) if client is not None else 0.0
@@ -170,7 +183,7 @@ def main() -> None:
                 res = search_guides(domain, target, pitch, demo.tube(), demo.material(), trials=args.trials, **how,
                                     **kw)
             finally:
-                engine._evaluate = real
+                engine._evaluate, search._finish = real, real_finish
             dt, dc = time.perf_counter() - t, _cpu() - c
             wc = sum(client.run(_worker_cpu).values()) - w0 if client is not None else 0.0
             tc = _thread_cpu(client) - t0 if client is not None else 0.0
@@ -188,13 +201,19 @@ def main() -> None:
             if name == "serial":
                 print(f"{tag}_serial_fraction: {100 * (dt - evaluating[0]) / dt:.2f} % "
                       f"({dt - evaluating[0]:.2f} s outside the trial evaluation)")
+            print(f"{tag}_tail: {tail[0]:.3f} s after the last trial (the exact rebuild of the best guides, "
+                  f"their net and metrics, and the trim{'' if name == 'serial' else '; the rebuild starts ahead'})")
             if res.x is not None:
                 print(f"{tag}_chosen_trial: {res.x['trial']}")
             if name != "serial":
                 ratio = walls["serial"] / dt
+                ratios.setdefault((pitch, name), []).append(ratio)
                 print(f"ratio: {ratio:.2f} (pitch {pitch:g} m, serial wall / {name} wall; efficiency "
                       f"{100 * ratio / nw:.0f} % of {nw} workers; target >= 1.7)")
                 print(f"{tag}_same_table_as_serial: {_same(tables['serial'], res.table)}")
+    for (pitch, name), rs in ratios.items():
+        print(f"ratio_pitch_{pitch:g}m_{name}: median {statistics.median(rs):.2f}, best {max(rs):.2f}, worst "
+              f"{min(rs):.2f} ({len(rs)} repeats; ceiling {many / one:.2f} measured before; target >= 1.7)")
     for client, cluster in clients.values():
         client.close()
         cluster.close()

@@ -90,12 +90,24 @@ def _run_executor(executor: Executor, token: str, payload: dict | None, workers:
 
 def _run_dask(client: Any, token: str, payload: Any, workers: int,
               groups: list[list[tuple]]) -> Iterator[list[dict]]:
-    """Every task of the phase submitted at once to a distributed.Client; ``payload`` is the scattered
-    payload (a dask Future, resolved on the worker); rows in order."""
-    futures = [client.submit(_run_tasks, token, payload, t, pure=False) for t in _tasks(groups, workers)]
+    """Every task of the phase submitted at once to a distributed.Client (one graph: ``Client.map``);
+    ``payload`` is the scattered payload (a dask Future, resolved on the worker); rows in order. Once the
+    next task is done, it and every finished task after it are gathered in one call (one fetch from each
+    worker, not one round trip per task)."""
+    from distributed import wait
+
+    tasks = _tasks(groups, workers)
+    futures = client.map(_run_tasks, [token] * len(tasks), [payload] * len(tasks), tasks, pure=False)
     try:
-        for f in futures:
-            yield from f.result()
+        k = 0
+        while k < len(futures):
+            wait(futures[k])
+            j = k + 1
+            while j < len(futures) and futures[j].done():
+                j += 1
+            for rows in client.gather(futures[k:j]):
+                yield from rows
+            k = j
     finally:
         client.cancel([f for f in futures if not f.done()])
 

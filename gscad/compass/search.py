@@ -501,6 +501,8 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
         sys.stderr.write(f"guide search: {len(tgt['uv'])} target samples; {trials} trials on {where}\n")
     progress_bar = _Progress(trials, progress)
     eng = _Engine(problem, runner, trials, progress_bar, callback)
+    # the trials run elsewhere (workers, an executor, a cluster): this process rebuilds the best ahead
+    ahead = None if runner.func is _run_here else _Ahead(domain, problem, eng)
     message, interrupted, stopped = "", False, False
     try:
         if not free:
@@ -528,6 +530,9 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
                 def f(xs: np.ndarray) -> np.ndarray:
                     xs = np.atleast_2d(xs.T)
                     rs = eng.evaluate([_decode(space, free, fixed, x) for x in xs])
+                    best = eng.best
+                    if ahead is not None and trials - len(eng.rows) <= AHEAD_GENERATIONS * pop and best["feasible"]:
+                        ahead.start(best)
                     return np.array([r["score"] for r in rs])
 
                 with warnings.catch_warnings():
@@ -556,11 +561,65 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
     if cutting is None:  # a Cut trims by its kept piece(s); a cutting surface by its kept side
         cand = target if _is_cut(target) else getattr(target, "cutting", target)
         cutting = cand if hasattr(cand, "signed_distance") else None
-    return _finish(eng, problem, domain, cutting, settings, message, interrupted, t_start)
+    try:
+        return _finish(eng, problem, domain, cutting, settings, message, interrupted, t_start, ahead)
+    finally:
+        if ahead is not None:
+            ahead.close(wait=False)
+
+
+def _rebuild(domain, problem: _Problem, r: dict) -> tuple[GuideCurves, Grid, dict, list]:
+    """A trial rebuilt on the exact guides: (guides, grid, its metrics row scored, [covered mask (n,)])."""
+    g = exact_guides(domain, r["u"], r["v"], r["angle"], r["crossing"], r["kind"])
+    gr = compass_mesh(domain, g, problem.pitch, locking_angle=problem.lock)
+    m = _blank_row((r["u"], r["v"], r["angle"], r["crossing"], r["kind"]))
+    mask: list = []
+    m.update(grid_metrics(problem, gr, mask))
+    _score(problem, m)
+    return g, gr, m, mask
+
+
+#: the exact rebuild of the best trial starts ahead, in a thread of the caller's process, once this many
+#: generations of the refinement are left (the workers run them meanwhile; the caller is idle)
+AHEAD_GENERATIONS = 3
+
+
+class _Ahead:
+    """Exact rebuilds (:func:`_rebuild`) of the best trial so far, started in one background thread while
+    the workers evaluate the last generations, so that the rebuild of the final best is done, or under
+    way, when the search ends (the same function on the same objects: the same result as after).
+
+    start(row): queue the rebuild of ``row`` (skipped when it runs, if a better trial came meanwhile);
+    take(row): its (guides, grid, metrics, mask), or the exception it raised; rebuilt here if it was not
+    queued or was skipped."""
+
+    def __init__(self, domain, problem: _Problem, eng: _Engine) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.domain, self.problem, self.eng = domain, problem, eng
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix="gscad-search-rebuild")
+        self.jobs: dict[int, Any] = {}
+
+    def _job(self, r: dict):
+        if self.eng.best is not r:  # a better trial came while this one waited
+            return None
+        return _rebuild(self.domain, self.problem, r)
+
+    def start(self, r: dict) -> None:
+        if r["trial"] not in self.jobs:
+            self.jobs[r["trial"]] = self.pool.submit(self._job, r)
+
+    def take(self, r: dict) -> tuple[GuideCurves, Grid, dict, list]:
+        job = self.jobs.pop(r["trial"], None)
+        out = None if job is None else job.result()
+        return _rebuild(self.domain, self.problem, r) if out is None else out
+
+    def close(self, wait: bool) -> None:
+        self.pool.shutdown(wait=wait, cancel_futures=True)
 
 
 def _finish(eng: _Engine, problem: _Problem, domain, cutting, settings: dict, message: str,
-            interrupted: bool, t_start: float) -> SearchResult:
+            interrupted: bool, t_start: float, ahead: "_Ahead | None" = None) -> SearchResult:
     rows = eng.rows
     table = _columns(rows)
     feasible = sorted((r for r in rows if r["feasible"]), key=lambda r: (r["score"], r["trial"]))
@@ -571,12 +630,7 @@ def _finish(eng: _Engine, problem: _Problem, domain, cutting, settings: dict, me
     # rebuild the best with the exact guides; fall back to the next trial if that one is not feasible
     for r in feasible[:5]:
         try:
-            g = exact_guides(domain, r["u"], r["v"], r["angle"], r["crossing"], r["kind"])
-            gr = compass_mesh(domain, g, problem.pitch, locking_angle=problem.lock)
-            m = _blank_row((r["u"], r["v"], r["angle"], r["crossing"], r["kind"]))
-            mask: list = []
-            m.update(grid_metrics(problem, gr, mask))
-            _score(problem, m)
+            g, gr, m, mask = ahead.take(r) if ahead is not None else _rebuild(domain, problem, r)
         except GscadError as exc:  # pragma: no cover - the fast guides worked, so this is unusual
             note += f"; trial {r['trial']} failed on exact guides ({exc})"
             continue
