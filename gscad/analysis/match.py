@@ -361,7 +361,13 @@ class ShapeMatch:
         l0 = self.rest_lengths(u)
         if self._rest is not None and np.array_equal(self._rest, l0):
             return
-        sysm = self.sysm
+        self.sysm = self._system(l0)
+        self._rest = l0
+        self._stress_setup()
+
+    def _system(self, l0: np.ndarray) -> RodSystem:
+        """The rod system with the model's element rest lengths l0 (E,) (a shallow copy)."""
+        sysm = copy.copy(self.sysm)
         ev = sysm.elem_vertex
         ok = ev >= 0
         W = np.bincount(ev[ok], np.broadcast_to(l0[:, None], ev.shape)[ok], len(sysm.th) + len(sysm.cn0))
@@ -371,12 +377,12 @@ class ShapeMatch:
         sysm.tw = sysm.tEI / sysm.tW
         if len(sysm.cn0):
             sysm.cw = sysm.cEI / sysm.cW
-        self._rest = l0
-        self._stress_setup()
+        return sysm
 
     def erect(self, u: np.ndarray, *, stability: bool = False,
               start: np.ndarray | None = None) -> ErectedShape:
         """The equilibrium for the moves u, from ``start`` (default: the last equilibrium reached)."""
+        self._set_rest(u)
         x0 = self._predict(u) if start is None else start
         e = relax(self.moved(u), self.loads, self_weight=self.self_weight, start=x0,
                   include_bracing=self.include_bracing, rtol=self.rtol, atol=self.atol, stability=stability,
@@ -393,8 +399,9 @@ class ShapeMatch:
 
     def _predict(self, u: np.ndarray) -> np.ndarray | None:
         """The start of the erection at u: the accepted equilibrium moved by the tangent
-        dx_F = -H_FF⁻¹ H_FS dx_S of the anchors' move (the factorisation of its adjoint solve), when that
-        is at hand."""
+        dx_F = -H_FF⁻¹ (H_FS dx_S + ΔR_F) of the anchors' move (and ΔR, the change of the residual there
+        with the rest lengths), with the factorisation of its adjoint solve, when that is at hand. The rod
+        system is that of u (:meth:`_set_rest`)."""
         t = self._tangent
         if t is None or self._x is None:
             return self._x
@@ -402,6 +409,13 @@ class ShapeMatch:
         dxs = self.B @ du
         lu, inv = t[3]
         b = -(t[2] @ dxs)
+        dl = self.L @ du
+        if np.any(dl):
+            x = t[1]
+            dR = self.sysm.gradient(x)[0] - self._system(self._rest - dl).gradient(x)[0]
+            el, w = self.model.elements, self._weight * dl  # the self-weight: ½ ρ g A Δl0 at both ends
+            dR[:, 2] += np.bincount(el[:, 0], w, len(x)) + np.bincount(el[:, 1], w, len(x))
+            b -= dR.ravel()[self.free]
         if inv is None:
             dxf = lu.solve(b)
         else:
