@@ -7,9 +7,9 @@ Energy (Bergou et al. 2008, discrete elastic rods, isotropic and straight at res
 
 with W = l0_prev + l0_next at an interior vertex of a member. A clamped member end adds a vertex
 whose incoming edge is the imposed tangent t0 and W = l0 of the first element (the half segment it
-represents). A rotational spring k about a clamp-frame axis a ⟂ t0 acts in series with that half segment:
-the clamp term is sum_a w_a (kb·a)², a in (n, g), w_a = k_eff/2, 1/k_eff = W/(2EI) + 1/k (the rigid clamp,
-k = inf: w = EI/W). A translational spring at a support adds k/2 (x - target)² per axis. The bending
+represents). A bending spring k at a clamp (the same about both section axes: the model is isotropic)
+acts in series with that half segment: the clamp weight is k_eff/2, 1/k_eff = W/(2EI) + 1/k (rigid,
+k = inf: EI/W). A translational spring at a support adds k/2 (x - target)² per axis. The bending
 moment at a vertex is M = 2 EI |kb| / W. The forces are the exact gradient
 (written with +, ×, ÷ and sqrt only, so that the complex-step derivative of the gradient gives the
 exact Hessian, Martins et al. 2003). For an isotropic bar straight at rest whose twist nothing holds at
@@ -74,17 +74,6 @@ def bend_terms(e0, e1, w):
     return dE0, dE1, kb
 
 
-def clamp_axis_terms(t0, e1, p):
-    """The component s = kb·a = 2 e1·p / (|t0||e1| + t0·e1) of the clamp's curvature binormal along an axis
-    a ⟂ t0, with p = a × t0 (c, 3), and ds/de1 (c, 3); t0 (c, 3) fixed, e1 (c, 3) the first edge."""
-    n0 = np.sqrt(_dot(t0, t0))
-    n1 = np.sqrt(_dot(e1, e1))
-    D = n0 * n1 + _dot(t0, e1)
-    s = 2.0 * _dot(e1, p) / D
-    ds = 2.0 * p / D[:, None] - (s / D)[:, None] * ((n0 / n1)[:, None] * e1 + t0)
-    return s, ds
-
-
 def bend_energy(e0, e1, w):
     n0 = np.sqrt(_dot(e0, e0))
     n1 = np.sqrt(_dot(e1, e1))
@@ -116,14 +105,12 @@ class RodSystem:
     cn0: np.ndarray  # (c,) clamp: support node
     cn1: np.ndarray  # (c,) its neighbour
     ct: np.ndarray  # (c,3) imposed tangent, away from the support
-    cw: np.ndarray  # (c,) weight w_g of the clamp term (EI / W when rigid about g)
+    cw: np.ndarray  # (c,) weight of the clamp term (EI / W when rigid, less with a bending spring)
     cEI: np.ndarray
     cW: np.ndarray
     fixed: np.ndarray  # (n,3) bool
     scatter: sp.csr_matrix  # (n, 2e + 3t + 2c)
     elem_vertex: np.ndarray  # (E_model, 2) moment slot of each model element end (-1 none)
-    cdw: np.ndarray | None = None  # (c,) w_n - w_g (rotational springs of unequal stiffness), or None
-    cp: np.ndarray | None = None  # (c, 3) n × t0 of each clamp (with cdw)
     kn: np.ndarray | None = None  # (p,) node of each translational spring
     kd: np.ndarray | None = None  # (p,) its axis 0..2
     kk: np.ndarray | None = None  # (p,) its stiffness, N/m
@@ -217,20 +204,25 @@ class RodSystem:
         rows = np.concatenate([ep, eq, th, ti, tj, cn0, cn1])
         scatter = sp.csr_matrix((np.ones(len(rows)), (rows, np.arange(len(rows)))), shape=(n, len(rows)))
         cw = cEI / cW if len(cW) else cW
-        cdw = cp = None
         rot = model.support_rotations
         ksp = model.support_springs
-        if any(np.any(rot[s, 1:] != 0) or np.any(ksp[s, 4:] > 0) for s, _ in cs):
-            # a tilted clamp or rotational springs: the clamp frame (t, n, g) of the twisting rods
+        sc = np.array([s for s, _ in cs], dtype=np.int64)
+        turned = [s for s in sc if rot[s, 0] != 0]
+        if turned:
+            raise InputError(f"support {turned[0]} has an imposed rotation about its tangent: the 3-DOF rods have "
+                             "no twist; relax with torsion=True (or None)")
+        uneven = [s for s in sc if ksp[s, 4] != ksp[s, 5]]
+        if uneven:
+            raise InputError(f"support {uneven[0]} has bending springs of unequal stiffness (k_n != k_g): the 3-DOF "
+                             "rods are isotropic; relax with torsion=True (or None)")
+        if len(sc) and np.any(rot[sc, 1:] != 0):  # a tilted clamp: the clamp frame of the twisting rods
             from gscad.analysis._twist import clamp_frames
 
-            frm = clamp_frames(model, np.array([s for s, _ in cs]), np.array([j for _, j in cs]), ct, ep, eq, elem)
-            ct, nrm = frm[:, 0], frm[:, 1]
-            kr = ksp[[s for s, _ in cs]]
+            ct = clamp_frames(model, sc, np.array([j for _, j in cs]), ct, ep, eq, elem)[:, 0]
+        if len(sc) and np.any(ksp[sc, 4] > 0):  # bending springs in series with the half segment
+            k = ksp[sc, 4]
             with np.errstate(divide="ignore"):
-                wn = np.where(kr[:, 4] > 0, 0.5 / (0.5 / cw + 1.0 / kr[:, 4]), cw)
-                wg = np.where(kr[:, 5] > 0, 0.5 / (0.5 / cw + 1.0 / kr[:, 5]), cw)
-            cw, cdw, cp = wg, wn - wg, np.cross(nrm, ct)
+                cw = np.where(k > 0, 0.5 / (0.5 / cw + 1.0 / np.where(k > 0, k, 1.0)), cw)
         kn, kd = np.nonzero(ksp[:, :3] > 0)
         spring = {}
         if len(kn):
@@ -238,7 +230,7 @@ class RodSystem:
         return cls(n=n, ep=ep, eq=eq, elem=elem, l0=model.rest_lengths[elem], EA=E * A[elem],
                    th=th, ti=ti, tj=tj, tw=tEI / tW, tEI=tEI, tW=tW, cn0=cn0, cn1=cn1, ct=ct,
                    cw=cw, cEI=cEI, cW=cW, fixed=fixed, scatter=scatter,
-                   elem_vertex=vert_of_elem, cdw=cdw, cp=cp, **spring)
+                   elem_vertex=vert_of_elem, **spring)
 
     # ------------------------------------------------------------------ evaluation
     def gradient(self, x: np.ndarray):
@@ -259,11 +251,7 @@ class RodSystem:
     def _clamp(self, e1):
         """dE/de1 (c, 3) of the clamp terms at the first edges e1 (c, 3) (complex-safe), and their curvature
         binormals kb (c, 3)."""
-        t0 = np.broadcast_to(self.ct, e1.shape).astype(e1.dtype)
-        _, c1, kc = bend_terms(t0, e1, self.cw)
-        if self.cdw is not None:
-            sn, ds = clamp_axis_terms(t0, e1, self.cp)
-            c1 = c1 + (2.0 * self.cdw * sn)[:, None] * ds
+        _, c1, kc = bend_terms(np.broadcast_to(self.ct, e1.shape).astype(e1.dtype), e1, self.cw)
         return c1, kc
 
     def spring_reactions(self, x: np.ndarray) -> np.ndarray:
@@ -277,10 +265,7 @@ class RodSystem:
         e = axial_energy(x[self.ep], x[self.eq], self.l0, self.EA).sum()
         e += bend_energy(x[self.ti] - x[self.th], x[self.tj] - x[self.ti], self.tw).sum()
         if len(self.cn0):
-            e1 = x[self.cn1] - x[self.cn0]
-            e += bend_energy(self.ct, e1, self.cw).sum()
-            if self.cdw is not None:
-                e += (self.cdw * clamp_axis_terms(np.broadcast_to(self.ct, e1.shape), e1, self.cp)[0] ** 2).sum()
+            e += bend_energy(self.ct, x[self.cn1] - x[self.cn0], self.cw).sum()
         if self.kn is not None:
             e += 0.5 * (self.kk * (x[self.kn, self.kd] - self.ka) ** 2).sum()
         return float(e)
@@ -290,11 +275,10 @@ class RodSystem:
         EI = np.concatenate([self.tEI, self.cEI])
         W = np.concatenate([self.tW, self.cW])
         M = 2.0 * EI * np.sqrt(np.sum(kb * kb, axis=1)) / W
-        if self.cdw is not None:  # clamps with rotational springs: M = 2 (w_g kb + (w_n - w_g)(kb·n) n)
+        if len(self.cw):  # a clamp on a bending spring: M = 2 w |kb| with its weight w < EI / W
+            soft = self.cw < self.cEI / self.cW
             kc = kb[len(self.tEI):]
-            nrm = _cross(self.ct, self.cp)
-            mc = 2.0 * (self.cw[:, None] * kc + (self.cdw * _dot(kc, nrm))[:, None] * nrm)
-            M[len(self.tEI):] = np.sqrt(_dot(mc, mc))
+            M[len(self.tEI):][soft] = 2.0 * self.cw[soft] * np.sqrt(np.sum(kc[soft] ** 2, axis=1))
         return M
 
     def masses(self, x: np.ndarray, N: np.ndarray, safety: float = 2.0) -> np.ndarray:

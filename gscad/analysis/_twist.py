@@ -299,6 +299,9 @@ def needs_torsion(model: StructuralModel, include_bracing: bool = False) -> str:
     turned = np.flatnonzero(model.support_rotations[:, 0] != 0)
     if len(turned):
         return f"support {int(turned[0])} has an imposed rotation about its tangent"
+    uneven = np.flatnonzero(model.support_springs[:, 4] != model.support_springs[:, 5])
+    if len(uneven):
+        return f"support {int(uneven[0])} has bending springs of unequal stiffness (k_n != k_g)"
     sup = {int(nd): s for s, nd in enumerate(model.supports)}
     for k in active:
         mb = model.members[k]

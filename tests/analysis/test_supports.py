@@ -91,29 +91,37 @@ def test_bar_on_a_translational_spring(torsion):
     assert r.reactions[0, 2] == pytest.approx(P / 2, rel=1e-6)
 
 
-@pytest.mark.parametrize("torsion", [False, True])
-@pytest.mark.parametrize("axis", [4, 5])
-def test_rotational_spring_at_cantilever_root(torsion, axis):
-    # a cantilever whose clamp turns on a rotational spring k_r (about n: bending in the (t, g) plane; about
-    # g: in the (t, n) plane), tip load P: tip rotation P L² / 2EI + P L / k_r (the spring turns the bar
-    # rigidly by M / k_r, M = P L at the root). The last chord's slope is the slope at L - h/2: error
-    # (h/L)² / 4 = 1.6e-4 of the bending part.
+@pytest.mark.parametrize("torsion,axes", [(False, (4, 5)), (True, (4, 5)), (None, (4,)), (None, (5,))])
+def test_rotational_spring_at_cantilever_root(torsion, axes):
+    # a cantilever whose clamp turns on a rotational spring k_r, tip load P: tip rotation P L² / 2EI + P L / k_r
+    # (the spring turns the bar rigidly by M / k_r, M = P L at the root). Springs about n and g alike (both
+    # rod models), or about one axis only (the twisting rods: unequal bending springs are anisotropic), the
+    # load ⟂ that axis (n = +z, g = -y for a lone bar along x). The last chord's slope is the slope at
+    # L - h/2: error (h/L)² / 4 = 1.6e-4 of the bending part.
     kr = 2 * EI / L  # the spring and the bar's bending share the rotation equally
     springs = np.zeros(3)
-    springs[axis - 3] = kr
+    springs[[a - 3 for a in axes]] = kr
     model = StructuralModel.from_members([_bar()], TUBE, MAT, supports=[
         Support((0, 0, 0), "clamped", rotational_springs=springs)])
     P = 1e-4 * EI / L**2
     f = np.zeros((model.n_nodes, 3))
-    side = np.array([0.0, 1.0, 0.0]) if axis == 4 else np.array([0.0, 0.0, 1.0])  # ⟂ the spring's axis
+    side = np.array([0.0, 1.0, 0.0]) if axes[0] == 4 else np.array([0.0, 0.0, 1.0])  # ⟂ the spring's axis
     f[-1] = P * side
     r = relax(model, f, torsion=torsion, stability=False)
-    assert r.converged
+    assert r.converged and r.torsion == (torsion is not False)
     last = r.nodes[-1] - r.nodes[-2]
     turn = np.arctan2(last @ side, last[0])
     assert turn == pytest.approx(P * L**2 / (2 * EI) + P * L / kr, rel=5e-4)
     # the clamp moment is P L (equilibrium), whatever the spring
     assert r.moment[0, 0] == pytest.approx(P * L, rel=1e-3)
+    assert r.reactions[0] @ side == pytest.approx(-P, rel=1e-6)
+
+
+def test_unequal_bending_springs_need_the_twisting_rods():
+    model = StructuralModel.from_members([_bar(4)], TUBE, MAT, supports=[
+        Support((0, 0, 0), "clamped", rotational_springs=(0.0, 5.0, 0.0))])
+    with pytest.raises(InputError, match="unequal stiffness"):
+        relax(model, torsion=False)
 
 
 def test_torsional_spring_at_clamp():
@@ -167,17 +175,17 @@ def _hessian_fd_check(K, grad, x0, rng, eps=1e-6, cols=10):
 
 def test_spring_and_clamp_hessians_match_finite_differences():
     # the Newton path's exact Hessians (complex step) with translational springs, a tilted clamp and
-    # unequal rotational springs, against central differences of the gradient, at a perturbed state;
-    # and the gradient against central differences of the energy
+    # rotational springs, against central differences of the gradient, at a perturbed state; and the
+    # 3-DOF gradient against central differences of the energy
     rng = np.random.default_rng(5)
     s = np.linspace(0, 1, 8)
     pts = np.c_[s, 0.3 * np.sin(3 * s), 0.2 * s**2]
-    sup = [Support(tuple(pts[0]), "clamped", rotations=(0.1, 0.2, -0.15), springs=(3e3, 0.0, 5e3),
-                   rotational_springs=(0.0, 40.0, 90.0)),
+    sup = [Support(tuple(pts[0]), "clamped", rotations=(0.0, 0.2, -0.15), springs=(3e3, 0.0, 5e3),
+                   rotational_springs=(0.0, 40.0, 40.0)),
            Support(tuple(pts[-1]), "clamped", rotational_springs=(7.0, 0.0, 0.0))]
     model = StructuralModel.from_members([pts], TUBE, MAT, supports=sup)
     rods = RodSystem.build(model)
-    assert rods.cdw is not None and rods.kn is not None
+    assert rods.kn is not None and rods.cw[0] < rods.cEI[0] / rods.cW[0]
     x = model.nodes + 0.01 * rng.standard_normal(model.nodes.shape)
     K = rods.hessian(x).toarray()
     _hessian_fd_check(K, lambda v: rods.gradient(v.reshape(-1, 3))[0].ravel(), x.ravel(), rng)
@@ -188,6 +196,10 @@ def test_spring_and_clamp_hessians_match_finite_differences():
         xm[c] -= 1e-6
         num = (rods.energy(xp.reshape(-1, 3)) - rods.energy(xm.reshape(-1, 3))) / 2e-6
         assert num == pytest.approx(g[c], abs=1e-6 * np.abs(g).max())
+    # the twisting rods with a turn about the tangent and unequal bending springs
+    sup[0] = Support(tuple(pts[0]), "clamped", rotations=(0.1, 0.2, -0.15), springs=(3e3, 0.0, 5e3),
+                     rotational_springs=(0.0, 40.0, 90.0))
+    model = StructuralModel.from_members([pts], TUBE, MAT, supports=sup)
     tw = TwistSystem.build(model, model.nodes)
     tw.set_step(1.0)
     st = tw.initial_state(model.nodes)
@@ -241,6 +253,14 @@ def test_bad_supports_say_what_to_change():
             Support((0, 0, 0), "clamped", tangent=(1, 0, 0), normal=(1, 0, 1))])
     with pytest.raises(InputError, match="as a point"):
         StructuralModel.from_members([_bar(4)], TUBE, MAT, supports=[Support(0, "clamped")])
+    turned = StructuralModel.from_members([_bar(4)], TUBE, MAT, supports=[
+        Support((0, 0, 0), "clamped", rotations=(0.1, 0, 0))])
+    with pytest.raises(InputError, match="torsion=True"):
+        relax(turned, torsion=False)
+    with pytest.raises(InputError, match="set it again"):
+        turned.supports = np.array([0, 4])
+        turned.support_kinds = ["clamped", "pinned"]
+        turned.restraints()
 
 
 def _supported_bar():
