@@ -151,3 +151,38 @@ def test_method_is_checked():
     model, kw = _cantilever(4)
     with pytest.raises(InputError, match="method"):
         relax(model, method="newton-raphson", **kw)
+
+
+class _FloorPath:
+    """A continuation path whose Newton ends on a round-off floor of 1.8e-7 N at the equilibrium (state 1.0),
+    where the tolerance (rtol x the forces of the state) is 3.6e-7 N; at the start (state 0.0) it is 1.0e-7 N
+    (the demo grid at rtol = atol = 1e-10 before the fix: the step went to dynamic relaxation)."""
+
+    dr_rtol, rtol = 1e-2, 1e-10
+
+    def __init__(self):
+        self.dr_calls = 0
+
+    def place(self, x, fraction):
+        return x
+
+    def residual(self, x, shift=None):
+        return np.zeros(1), 2e4 if x == 0.0 else 1.8e-7
+
+    def tolerance(self, x):
+        return 1.0e-7 if x == 0.0 else 3.6e-7
+
+    def newton(self, x, tol, res0, shift, max_it, it0):
+        return 1.0, 5, 1.8e-7
+
+    def dr(self, x, rtol, it0):
+        self.dr_calls += 1
+        return 1.0, 100, 0, 1.8e-7, 3.6e-7, True
+
+
+def test_continuation_ends_on_the_tolerance_of_the_equilibrium_reached():
+    relax_mod = sys.modules["gscad.analysis.relax"]
+    path = _FloorPath()
+    x, dr_it, resets, nit, res, tol, message = relax_mod._continuation(path, 0.0, 1)
+    assert (x, dr_it, nit, res, tol, message) == (1.0, 0, 5, 1.8e-7, 3.6e-7, "")
+    assert path.dr_calls == 0
