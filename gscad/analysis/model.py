@@ -294,16 +294,15 @@ class StructuralModel:
             raise InputError("support_rotations and support_springs must be finite")
         if np.any(self.support_springs < 0):
             raise InputError("support_springs must be >= 0 (0: no spring)")
-        for k in range(s):
-            code = restraint_code(self.support_kinds[k])
+        has_n = np.all(np.isfinite(self.support_normals), axis=1)
+        framed = has_n | np.any(self.support_rotations != 0, axis=1) | np.any(self.support_springs[:, 3:] > 0, axis=1)
+        for k in np.flatnonzero(framed):
             where = f"support {k} (node {int(self.supports[k])})"
-            has_n = bool(np.all(np.isfinite(self.support_normals[k])))
-            if (has_n or np.any(self.support_rotations[k] != 0) or np.any(self.support_springs[k, 3:] > 0)) \
-                    and not all(code[3:]):
+            if not all(restraint_code(self.support_kinds[k])[3:]):
                 raise InputError(f"{where}: a section normal, imposed rotations or rotational springs need a "
                                  f"clamp: give kind 'clamped' (not {self.support_kinds[k]!r})")
             t = self.support_tangents[k]
-            if has_n and np.all(np.isfinite(t)):
+            if has_n[k] and np.all(np.isfinite(t)):
                 nv = self.support_normals[k]
                 if abs(float(nv @ t)) > 1e-6 * np.linalg.norm(nv) * np.linalg.norm(t):
                     raise InputError(f"{where}: the section normal {nv.round(6).tolist()} is not perpendicular to "
@@ -354,8 +353,7 @@ class StructuralModel:
         """(n, 6) bool held degrees of freedom (x, y, z, xx, yy, zz) of every node, rigidly (the support's
         code) or by a spring (support_springs)."""
         out = self.rigid_restraints()
-        for s, node in enumerate(self.supports):
-            out[node, :3] |= self.support_springs[s, :3] > 0
+        out[self.supports, :3] |= self.support_springs[:, :3] > 0
         return out
 
     def rigid_restraints(self) -> np.ndarray:
@@ -363,9 +361,9 @@ class StructuralModel:
         spring. (A rotational spring acts in series with a clamp's held rotations: see Support.)"""
         self._sync_support_arrays()
         out = np.zeros((self.n_nodes, 6), dtype=bool)
-        for s, (node, kind) in enumerate(zip(self.supports, self.support_kinds)):
+        for node, kind in zip(self.supports, self.support_kinds):
             out[node] = restraint_code(kind)
-            out[node, :3] &= ~(self.support_springs[s, :3] > 0)
+        out[self.supports, :3] &= ~(self.support_springs[:, :3] > 0)
         return out
 
     def _sync_support_arrays(self) -> None:
