@@ -7,6 +7,16 @@ iterations, time and the largest node distance between the two results, in the s
 the machine (os.getloadavg) next to the times.
 Run: python benchmarks/bench_analysis.py [--quick] (--quick: small frame, no 10,000 / 16,000-node erection)
 
+Issue 13 item 3 against the tree of the time the issue was filed (``ISSUE13_TREE``, 5fffe99: DR first,
+Newton polish; ``git archive``, run in its own process before this tree, same run):
+
+    python benchmarks/bench_analysis.py --erection [--baseline 5fffe99] [--quick]
+
+prints, per tree and case (cantilever80, elastica20/80, at the default tolerance and at rtol = atol = 1e-10;
+without --quick the ~10,000-node demo grid at the default tolerance and at 1e-9), DR + Newton iterations,
+wall with the load, residual and tolerance; then per case the iterations of this tree as a fraction of the
+baseline's, both walls and the largest node difference between the two trees' results.
+
 The demo's structural choice of the guides (gscad.stages.choose_guides, issue 13: <= 5 s on the quiet
 machine), this tree against the tree of a baseline commit (``git archive``, run in its own process), each
 process timing it ``--repeats`` times after the demo's shape, domain and search:
@@ -270,7 +280,94 @@ def bench_structural_choice(baseline: str, repeats: int) -> None:
                            check=True, cwd=tree)
 
 
+#: the main of the time issue 13 was filed (stop 18's submitted tree: DR-first, Newton polish only)
+ISSUE13_TREE = "5fffe99"
+
+
+def _erection_cases(large: bool):
+    """(name, model, relax keywords) of the issue's erection targets: the cantilever (80 elements) and the
+    elastica (20, 80) of bench_closed_forms at the default tolerance and at rtol = atol = 1e-10, and, with
+    ``large``, the demo grid at 0.18 m pitch (about 10,000 nodes) at the default tolerance and at
+    rtol = atol = 1e-9 (1e-10 is below the round-off of its forces)."""
+    tube, mat, L = Tube(0.010, 0.001), Material.gfrp(), 2.0
+    x = np.linspace(0.0, L, 81)
+    cant = StructuralModel.from_members([np.c_[x, 0 * x, 0 * x]], tube, mat, supports=[[0, 0, 0]],
+                                        support_kind="clamped")
+    F = np.zeros((81, 3))
+    F[-1, 2] = -mat.E * tube.I / L**2
+    tight = dict(rtol=1e-10, atol=1e-10)
+    yield "cantilever80", cant, dict(loads=F)
+    yield "cantilever80_tight", cant, dict(loads=F, **tight)
+    for n in (20, 80):
+        s = np.linspace(0.0, 1.0, n + 1)
+        ela = StructuralModel.from_members([np.c_[L * s, 0 * s, 0 * s]], tube, mat, supports="ends",
+                                           support_targets=[[0, 0, 0], [0.7 * L, 0, 0]])
+        start = np.c_[0.7 * L * s, 0 * s, 0.3 * L * np.sin(np.pi * s)]
+        yield f"elastica{n}", ela, dict(start=start)
+        yield f"elastica{n}_tight", ela, dict(start=start, **tight)
+    if large:
+        model = _demo_model(0.18)
+        yield f"{model.n_nodes}_nodes", model, dict(self_weight=True, max_iterations=400_000)
+        yield f"{model.n_nodes}_nodes_tight", model, dict(self_weight=True, max_iterations=400_000, rtol=1e-9,
+                                                          atol=1e-9)
+
+
+def run_erections(tag: str, out: str, large: bool) -> None:
+    """Every case of _erection_cases with this tree's default relax (its own method), after a warm-up that
+    compiles the kernels: one line per case, and the nodes in ``out``/<case>.npz."""
+    x = np.linspace(0.0, 1.0, 11)
+    relax(StructuralModel.from_members([np.c_[x, 0 * x, 0 * x]], Tube(0.010, 0.001), Material.gfrp(),
+                                       supports="ends", support_targets=[[0, 0, 0], [0.7, 0, 0]]),
+          start=np.c_[0.7 * x, 0 * x, 0.3 * np.sin(np.pi * x)])
+    for name, model, kw in _erection_cases(large):
+        load0, t = os.getloadavg()[0], time.perf_counter()
+        r = relax(model, **kw)
+        wall = time.perf_counter() - t
+        np.savez(Path(out) / f"{name}.npz", nodes=r.nodes, start=model.nodes, wall=wall,
+                 iterations=[r.iterations, r.newton_iterations])
+        print(f"erection_{name}_{tag}: {r.iterations} DR + {r.newton_iterations} Newton iterations, "
+              f"{wall:.2f} s (load {load0:.2f} before, {_load()} after), residual {r.residual:.3g} N (tolerance "
+              f"{r.tolerance:.3g}), converged {r.converged}", flush=True)
+
+
+def bench_erection_baseline(baseline: str, large: bool) -> None:
+    """Issue 13 item 3: the erection cases on the baseline commit's tree (git archive; the tree of the time
+    the issue was filed) and on this tree, each in its own process, one after the other in the same run; then
+    per case the iterations of this tree as a fraction of the baseline's, and the largest node difference."""
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        old = Path(tmp) / "tree"
+        old.mkdir()
+        archive = subprocess.run(["git", "-C", str(root), "archive", baseline, "gscad"], check=True,
+                                 capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(old)], input=archive, check=True)
+        for tag, tree in (("baseline", old), ("now", root)):
+            (Path(tmp) / tag).mkdir()
+            subprocess.run([sys.executable, __file__, "--run-erections", tag, str(Path(tmp) / tag),
+                            "1" if large else "0"], env=dict(os.environ, PYTHONPATH=str(tree)), check=True,
+                           cwd=str(tree))
+        for path in sorted((Path(tmp) / "now").glob("*.npz")):
+            a, b = np.load(Path(tmp) / "baseline" / path.name), np.load(path)
+            if not np.array_equal(a["start"], b["start"]):
+                print(f"erection_{path.stem}: the trees build different models")
+                continue
+            ratio = b["iterations"].sum() / max(a["iterations"].sum(), 1)
+            print(f"erection_{path.stem}: iterations now/baseline "
+                  f"{b['iterations'].sum()}/{a['iterations'].sum()} = {ratio:.4f}, wall {b['wall']:.2f} s / "
+                  f"{a['wall']:.2f} s, largest node difference {np.abs(a['nodes'] - b['nodes']).max():.2e} m")
+
+
 if __name__ == "__main__":
+    if "--run-erections" in sys.argv:
+        i = sys.argv.index("--run-erections")
+        run_erections(sys.argv[i + 1], sys.argv[i + 2], sys.argv[i + 3] == "1")
+        sys.exit()
+    if "--erection" in sys.argv:
+        args = sys.argv[1:]
+        base = args[args.index("--baseline") + 1] if "--baseline" in args else ISSUE13_TREE
+        print(f"baseline: {base} ({_load()})")
+        bench_erection_baseline(base, "--quick" not in args)
+        sys.exit()
     if "--time-choice" in sys.argv:
         i = sys.argv.index("--time-choice")
         time_structural_choice(sys.argv[i + 1], int(sys.argv[i + 2]), int(sys.argv[i + 3]))

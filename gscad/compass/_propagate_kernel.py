@@ -6,9 +6,10 @@ The same arithmetic as the numpy path of ``compass_mesh`` / ``solve_nodes``, poi
 Newton treats every point on its own, so its iterates do not depend on the batch): the surface derivatives
 of :func:`gscad.surfaces._bspline._derivatives_at` (the per-point body of ``_power_kernel``, with the scratch
 of ``_scratch``), the dot products in the order numpy's ``einsum("ij,ij->i")`` sums three terms,
-((x0 y0 + x2 y2) + x1 y1), and ``np.linalg.norm``'s ((x0² + x1²) + x2²). No fast-math: the nodes are those of the numpy path to the last bit
-(tests/compass/test_propagate.py and test_search.py compare both). Internal to
-:mod:`gscad.compass.propagate`, :mod:`gscad.compass.division` and :mod:`gscad.compass._search_trials`.
+((x0 y0 + x2 y2) + x1 y1), and ``np.linalg.norm``'s ((x0² + x1²) + x2²). No fast-math: the nodes are those
+of the numpy path to the last bit (tests/compass/test_propagate.py and test_search.py compare both).
+Internal to :mod:`gscad.compass.propagate`, :mod:`gscad.compass.division` and
+:mod:`gscad.compass._search_trials`.
 """
 
 from __future__ import annotations

@@ -289,8 +289,8 @@ def _power_kernel(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, u, v, orde
             for l in range(order + 1 - k, order + 1):
                 for c in range(3):
                     out[n, k, l, c] = 0.0
-        _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u[n], v[n], order, bu, bv,
-                        pu, pv, row, aw, out[n])
+        _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u[n], v[n], order, bu,
+                        bv, pu, pv, row, aw, out[n])
 
 
 @njit(cache=True, inline="always")
