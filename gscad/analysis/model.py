@@ -80,10 +80,16 @@ class Support:
             tilt by the rotation vector r_n n + r_g g (which turns the tangent, at once), then a turn r_t
             about the tilted tangent (applied in the erection's steps, twisting rods only).
         springs: (3,) N/m — translational springs along global x y z. A spring > 0 holds its direction
-            elastically (the energy k/2 (x - target)², whatever ``holds`` says); 0: rigid if ``holds``
-            holds it, else free.
-        rotational_springs: (3,) N·m/rad — springs about the clamp frame's (t, n, g) axes, in series
-            with the bar (a clamp only: ``holds`` must hold the three rotations); 0: rigid.
+            elastically (the energy k/2 (x - target)², anchored at the target, whatever ``holds`` says);
+            0: rigid if ``holds`` holds it, else free.
+        rotational_springs: (3,) N·m/rad — springs (k_t, k_n, k_g) about the clamp frame's (t, n, g) axes,
+            in series with the bar (a clamp only: ``holds`` must hold the three rotations); 0: rigid. The
+            3-DOF rods take k_n = k_g (they are isotropic) and ignore k_t; unequal bending springs need
+            the twisting rods (``relax(torsion=None)`` picks them).
+
+    The erection (both rod models), the GSA file and the linear frame take the restraints and the
+    translational springs; the linear frame (gscad.analysis.frame) holds a clamp's three rotations rigidly,
+    without its rotational springs.
     """
 
     at: int | Sequence[float]
