@@ -12,9 +12,11 @@ Ctrl-C act after each group exactly as in-process.
 Runners: in-process (:func:`_run_here`), any ``concurrent.futures.Executor`` (:func:`_run_executor`; a
 pool made by :func:`gscad.compass.search.search_guides` installs the problem once per worker with
 :func:`_worker_init`, another executor gets the payload with each task) and a ``distributed.Client``
-(:func:`_run_dask`: the payload is scattered to every worker once; each worker process keeps the
-problem by its token). :class:`_Engine` keeps the table, the cache and the best row. The worker
-functions are pickled by this module's path. Internal to :mod:`gscad.compass.search`.
+(:func:`_run_actors`: the payload is scattered to every worker once, and one :class:`_Actor` per worker
+holds the problem; the client calls the actors directly, one message each way instead of a task's trip
+through the scheduler, and a call that fails is run again as a plain task). :class:`_Engine` keeps the
+table, the cache and the best row. The worker functions are pickled by this module's path. Internal to
+:mod:`gscad.compass.search`.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Any, Callable, Iterator
 
 from gscad.compass._search_trials import _evaluate, _Problem
 
-__all__: list[str] = []  # internal: _Engine, _Progress, _Stop, _worker_init, _run_tasks, _BATCH
+__all__: list[str] = []  # internal: _Engine, _Progress, _Stop, _worker_init, _run_tasks, _Actor, _BATCH
 
 _BATCH = 16  # trials per group (the unit of arithmetic); fixed so that results do not depend on the executor
 _TASKS_PER_WORKER = 8  # a phase is sent in at most this many tasks per worker (more groups: several per task)
@@ -88,28 +90,41 @@ def _run_executor(executor: Executor, token: str, payload: dict | None, workers:
             f.cancel()
 
 
-def _run_dask(client: Any, token: str, payload: Any, workers: int,
-              groups: list[list[tuple]]) -> Iterator[list[dict]]:
-    """Every task of the phase submitted at once to a distributed.Client (one graph: ``Client.map``);
-    ``payload`` is the scattered payload (a dask Future, resolved on the worker); rows in order. Once the
-    next task is done, it and every finished task after it are gathered in one call (one fetch from each
-    worker, not one round trip per task)."""
-    from distributed import wait
+class _Actor:  # pragma: no cover - lives on a dask worker
+    """The problem of one search on one dask worker (a ``distributed`` actor): the client calls
+    :meth:`run` on the worker directly, one message each way, where a task makes six (client, scheduler,
+    worker, scheduler, client, worker for the result) and costs ~13 ms a round trip on a LocalCluster.
+    The groups run in the worker's own thread pool (its ``nthreads``), not in the actor's single thread."""
 
-    tasks = _tasks(groups, workers)
-    futures = client.map(_run_tasks, [token] * len(tasks), [payload] * len(tasks), tasks, pure=False)
-    try:
-        k = 0
-        while k < len(futures):
-            wait(futures[k])
-            j = k + 1
-            while j < len(futures) and futures[j].done():
-                j += 1
-            for rows in client.gather(futures[k:j]):
-                yield from rows
-            k = j
-    finally:
-        client.cancel([f for f in futures if not f.done()])
+    def __init__(self, payload: dict) -> None:
+        self.problem = _Problem(payload)
+
+    async def run(self, groups: list[list[tuple]]) -> list[list[dict]]:
+        import asyncio
+
+        from distributed import get_worker
+
+        pool = get_worker().executors["default"]
+        return await asyncio.get_running_loop().run_in_executor(pool, _evaluate_groups, self.problem, groups)
+
+
+def _evaluate_groups(problem: _Problem, groups: list[list[tuple]]) -> list[list[dict]]:
+    return [_evaluate(problem, g) for g in groups]
+
+
+def _run_actors(client: Any, slots: list, token: str, payload: Any, groups: list[list[tuple]]
+                ) -> Iterator[list[dict]]:
+    """The tasks of the phase sent at once to the actors (``slots``: one entry per worker thread, task k
+    to slot k mod len(slots)); rows in order. A call that fails (a worker lost) is run again as a dask
+    task (:func:`_run_tasks`, placed by the scheduler), so a lost worker costs time, not the search."""
+    tasks = _tasks(groups, len(slots))
+    calls = [slots[k % len(slots)].run(t) for k, t in enumerate(tasks)]
+    for t, call in zip(tasks, calls):
+        try:
+            out = call.result()
+        except Exception:  # noqa: BLE001 - the trials' own errors are rows; this is the cluster's
+            out = client.submit(_run_tasks, token, payload, t, pure=False).result()
+        yield from out
 
 
 # ---------------------------------------------------------------------------------------------- engine

@@ -80,8 +80,9 @@ from gscad._files import write_json, write_text
 from gscad.compass._search_engine import (
     _BATCH,
     _Engine,
+    _Actor,
     _Progress,
-    _run_dask,
+    _run_actors,
     _run_executor,
     _run_here,
     _Stop,
@@ -482,9 +483,14 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
             raise InputError("give either executor or scheduler, not both (scheduler runs the trials on a "
                              "Dask cluster, executor on the concurrent.futures Executor you pass)")
         client, client_owned = connect_scheduler(scheduler)
-        nw = max(1, sum(client.nthreads().values()))
+        threads = client.nthreads()
         shared = client.scatter(payload, broadcast=True)  # sent to every worker once
-        runner = partial(_run_dask, client, token, shared, nw)
+        # one actor per worker holds the problem; the client calls it directly (no scheduler round trip)
+        actor_jobs = [client.submit(_Actor, shared, actor=True, workers=[a], allow_other_workers=False, pure=False)
+                      for a in threads]
+        actors = client.gather(actor_jobs)
+        slots = [actor for actor, n in zip(actors, threads.values()) for _ in range(max(int(n), 1))]
+        runner = partial(_run_actors, client, slots, token, shared)
     elif executor is not None:
         runner = partial(_run_executor, executor, token, payload, getattr(executor, "_max_workers", None)
                          or os.cpu_count() or 1)
@@ -556,8 +562,8 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
             owned.shutdown(wait=not interrupted, cancel_futures=True)
         if client_owned:
             client.close()
-        elif client is not None:  # the caller's Client: drop the payload from its workers
-            client.cancel(shared)
+        elif client is not None:  # the caller's Client: drop the payload and the actors from its workers
+            client.cancel(actor_jobs + [shared])
     if cutting is None:  # a Cut trims by its kept piece(s); a cutting surface by its kept side
         cand = target if _is_cut(target) else getattr(target, "cutting", target)
         cutting = cand if hasattr(cand, "signed_distance") else None

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from compass_helpers import CYL_R, make_cylinder
 
-from gscad.compass import metrics
+from gscad.compass import metrics, search
 from gscad.compass.guides import GuideCurves
 from gscad.compass.search import (
     TABLE_COLUMNS,
@@ -271,6 +271,70 @@ def test_same_seed_same_table_serial_and_process_pool(dome, ground):
     assert serial.x == pooled.x == owned.x
     other = search_guides(dome, ground, 1.0, TUBE, GFRP, max_workers=1, **(kw | {"seed": 12}))
     assert not _table_equal(serial.table, other.table)
+
+
+def test_the_best_rebuilt_ahead_is_the_one_rebuilt_after(dome, ground, monkeypatch):
+    # with workers, this process rebuilds the best so far on the exact guides while the workers run the
+    # last generations (search._Ahead); the final best is always queued (after the last generation), and
+    # the result is the serial one: the same metrics, nodes and message, on the caller's surface
+    space = SearchSpace(u=(0.35, 0.65), v=(0.35, 0.65), crossing=(1.3, 1.83), kinds=("geodesic", "planar"))
+    kw = dict(space=space, trials=100, seed=5)  # a scan of 36, then 2 generations of 32
+    serial = search_guides(dome, ground, 1.0, TUBE, GFRP, max_workers=1, **kw)
+    taken, real = [], search._Ahead.take
+
+    def take(self, r):
+        taken.append((r["trial"], r["trial"] in self.jobs))
+        return real(self, r)
+
+    monkeypatch.setattr(search._Ahead, "take", take)
+    pooled = search_guides(dome, ground, 1.0, TUBE, GFRP, max_workers=2, **kw)
+    assert serial.success and "2 generations" in serial.message
+    assert taken[0] == (serial.x["trial"], True)
+    assert pooled.x == serial.x and pooled.best == serial.best and pooled.message == serial.message
+    assert np.array_equal(pooled.grid.nodes, serial.grid.nodes, equal_nan=True)
+    assert np.array_equal(pooled.uncovered, serial.uncovered)
+    assert pooled.grid.guides.surface is dome and serial.grid.guides.surface is dome
+
+
+def test_a_rebuild_queued_ahead_is_skipped_once_a_better_trial_came(dome, ground, monkeypatch):
+    from types import SimpleNamespace
+
+    from gscad.compass._search_trials import _blank_row, _Problem, _score, _target_payload
+
+    payload = {"domain": dome.to_dict(), "target": _target_payload(dome, ground, 500), "pitch": 1.0,
+               "section": TUBE.to_dict(), "material": GFRP.to_dict(), "term": "long", "locking_angle": 0.6,
+               "coverage_min": 0.999, "objective": "max_utilisation"}
+    problem = _Problem(payload)
+    r = _blank_row((0.5, 0.5, 0.3, 1.57, "geodesic")) | {"trial": 7}
+    threads, real = [], search._rebuild
+
+    def spy(*a):
+        import threading
+
+        threads.append(threading.current_thread().name)
+        return real(*a)
+
+    monkeypatch.setattr(search, "_rebuild", spy)
+    eng = SimpleNamespace(best={"trial": 8})  # a better trial than r came before r's rebuild ran
+    ahead = search._Ahead(dome, problem, eng)
+    ahead.start(r)
+    g, grid, m, mask = ahead.take(r)
+    ahead.close(wait=True)
+    assert threads == ["MainThread"]  # skipped in the thread, rebuilt here
+    eng.best = r  # still the best: rebuilt in the thread, the same numbers
+    ahead = search._Ahead(dome, problem, eng)
+    ahead.start(r)
+    g2, grid2, m2, mask2 = ahead.take(r)
+    ahead.close(wait=True)
+    assert threads[1].startswith("gscad-search-rebuild")
+    assert m2 == m and np.array_equal(grid2.nodes, grid.nodes, equal_nan=True)
+    assert np.array_equal(mask2[0], mask[0]) and 0.9 < m["coverage"] <= 1.0
+    exact = _blank_row((0.5, 0.5, 0.3, 1.57, "geodesic"))
+    exact.update(search.grid_metrics(problem, search.compass_mesh(dome, exact_guides(dome, 0.5, 0.5, 0.3, 1.57,
+                                                                                     "geodesic"), 1.0,
+                                                                  locking_angle=0.6)))
+    _score(problem, exact)
+    assert exact == m
 
 
 def test_no_covering_trial_says_so(dome, ground):

@@ -3,7 +3,8 @@
 
 A ``distributed.LocalCluster`` of 2 worker processes (one thread each) must give exactly the table of the
 in-process run: the trials of a phase are split into the same fixed groups of 16 whatever runs them, and a
-row depends only on its group. dask is in the ``test`` extra, so CI runs these tests; they are skipped
+row depends only on its group. The trials run in one actor per worker (called directly by the client); a
+call that fails runs again as a task. dask is in the ``test`` extra, so CI runs these tests; they are skipped
 only where dask.distributed is not installed and CI is not set.
 
 Surface: the paraboloid dome z = 3 - r²/12 of test_search.py, cut at z = 3 - 25/12 (the disk r <= 5 m).
@@ -13,11 +14,13 @@ from __future__ import annotations
 
 import os
 import socket
+import time
 
 import numpy as np
 import pytest
 
 from gscad.compass import _search_engine, search
+from gscad.compass._search_target import _target_payload
 from gscad.compass.search import TABLE_COLUMNS, SearchSpace, connect_scheduler, search_guides
 from gscad.config import DesignConfig
 from gscad.errors import InputError, MissingExtraError
@@ -82,15 +85,56 @@ def test_local_cluster_gives_the_serial_table(dome, serial, cluster):
     _same_table(serial.table, by_address.table)
     assert by_address.x == serial.x and by_address.message == serial.message
     # the Client given as it is (left open), and the groups packed several per task: the packing is a
-    # scheduling detail, the rows are the same
+    # scheduling detail, the rows are the same; no trial runs in this process (its _evaluate refuses):
+    # the workers' actors evaluate them
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(_search_engine, "_TASKS_PER_WORKER", 1)  # a scan of 3 groups: tasks of 2 and 1 groups
+        mp.setattr(_search_engine, "_evaluate", _refuse)
         packed = search_guides(dome, GROUND, 1.0, TUBE, GFRP, space=SPACE, trials=TRIALS, seed=5, scheduler=client)
     _same_table(serial.table, packed.table)
+    assert packed.best == serial.best
     assert client.status == "running"
-    # the workers did evaluate trials: each process keeps the problems of the searches it served
-    kept = client.run(lambda: len(_search_engine._WORKER))
-    assert len(kept) == 2 and sum(kept.values()) >= 1
+    # the search's actors are released from the workers afterwards
+    for _ in range(100):
+        left = client.run(lambda dask_worker: len(dask_worker.state.actors))
+        if not any(left.values()):
+            break
+        time.sleep(0.1)
+    assert left == {a: 0 for a in client.nthreads()}
+    # and no call fell back to a task (the task path keeps its problem in the worker's _WORKER)
+    assert client.run(lambda: len(_search_engine._WORKER)) == {a: 0 for a in client.nthreads()}
+
+
+def _refuse(problem, trials):
+    raise AssertionError("a trial was evaluated in the client's process")
+
+
+class _LostActor:
+    """An actor whose worker is gone: each call's result raises as distributed does then."""
+
+    def run(self, groups):
+        return self
+
+    def result(self):
+        raise OSError("Timed out trying to connect to tcp://10.0.0.9:40000")
+
+
+@needs_dask
+def test_a_failed_actor_call_runs_again_as_a_task(dome, serial, cluster):
+    lc, client = cluster
+    rows = serial.rows()
+    trials = [(r["u"], r["v"], r["angle"], r["crossing"], r["kind"]) for r in rows[:20]]
+    groups = [trials[:16], trials[16:]]
+    tgt = _target_payload(dome, GROUND, 4000)  # the payload as search_guides makes it (4000 samples)
+    pay = {"domain": dome.to_dict(), "target": tgt, "pitch": 1.0, "section": TUBE.to_dict(),
+           "material": GFRP.to_dict(), "term": "long", "locking_angle": serial.settings["locking_angle"],
+           "coverage_min": 0.999, "objective": "max_utilisation"}
+    out = list(_search_engine._run_actors(client, [_LostActor()], "lost-actor-test", pay, groups))
+    assert [len(g) for g in out] == [16, 4]
+    got = [r for g in out for r in g]
+    for r, want in zip(got, rows[:20]):
+        assert {c: r[c] for c in ("coverage", "max_utilisation", "bar_count", "score", "status")} == \
+            {c: want[c] for c in ("coverage", "max_utilisation", "bar_count", "score", "status")}
 
 
 def test_tasks_pack_consecutive_groups():
