@@ -17,13 +17,14 @@ positions), from its equilibrium x0 under the erected state's loads G:
   (:func:`scaled_mode`);
 - it enters as **equivalent imperfection loads** proportional to the load factor, λ b with b = -dK w0: the
   forces of the increment's axial forces and moments acting on the imperfect geometry (the geometric
-  stiffness of ΔF times w0: EN 1993-1-1 5.3.2(7) replaces bow imperfections by forces N e0 8/L² in the same
-  way). The imperfect structure is then the erected one (same geometry and erection stresses at λ = 0: the
+  stiffness of ΔF times w0: EN 1993-1-1 5.3.2(7) and Fig. 5.4 replace a bow imperfection e0 by the forces
+  8 N e0 / L² of its axial force N in the same way). The imperfect structure is then the erected one (same geometry and erection stresses at λ = 0: the
   imperfection is stress-free, as a built one is) loaded by G + λ (ΔF + b) (:func:`imperfection_loads`).
   To first order this is the stress-free imperfect geometry: (K_T + λ dK) u = -λ dK w0 gives the total
   displacement w0 + u = w0 / (1 - λ/λ_cr) along a mode-shaped w0 (Perry/Ayrton; tests/analysis/
   test_imperfection.py checks it on a pin-ended column). A geometry-holding load g(x0 + w0) - g(x0) instead
-  would press the imperfection in at λ = 0 (a 62 mm local dimple of the demo snaps under it before any load);
+  would press the imperfection in at λ = 0 (on the demo, 30 mm of the frame's mode held so has no stable
+  equilibrium before any load);
   a stress-free curved bar needs the natural curvature of the 4-DOF rods, which (rest_shape="start") would
   drop the erection prestress. The sign of a shell's mode matters (inward and outward dimples differ), so
   both signs are solved and the lower limit is kept (:func:`imperfect_limit`; the pipeline solves them in its
@@ -34,7 +35,9 @@ positions), from its equilibrium x0 under the erected state's loads G:
   factors, the test of gscad.analysis.stability). A step that finds no stable equilibrium is halved; when it
   is below ``rtol`` λ the limit point is bracketed and ``factor`` is its stable end (a lower bound within
   rtol: an unstable equilibrium found before the fold counts as beyond it, on the safe side). Up to ``cap``
-  (the linear factor of the checks): none below it is reported as such.
+  (the linear factor of the checks): none below it is reported as such. Load control cannot tell a fold from
+  a path that turns very steep without one (an imperfect column close to its Euler load, which the elastica
+  carries past it): such a path ends the search too, at a limit below the true one (the safe side).
 """
 
 from __future__ import annotations
@@ -51,10 +54,8 @@ from gscad.analysis.relax import ErectedShape
 from gscad.errors import ConvergenceError, InputError
 
 __all__ = ["LimitPoint", "imperfection_amplitude", "scaled_mode", "critical_mode", "imperfection_loads",
-           "limit_point", "imperfect_limit", "DEFAULT_IMPERFECTION"]
+           "limit_point", "imperfect_limit"]
 
-#: the design file's default amplitude, ``[analysis] imperfection``
-DEFAULT_IMPERFECTION = "span/300"
 #: residual tolerance of an equilibrium: max(RTOL x the largest nodal force, ATOL), as relax
 RTOL, ATOL = 1e-7, 1e-6
 #: corrector budget per load step: chord steps (the last factorisation) and Newton steps (a new Hessian)

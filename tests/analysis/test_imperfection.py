@@ -174,9 +174,16 @@ def test_small_dome_limit_point_in_the_analysis_json(tmp_path):
     assert perfect is None  # imperfection 0: no search
     assert limit.amplitude == span / 300 and limit.combination == "ULS S"
     assert limit.linear_factor == ch.buckling_factor == limit.cap
-    exact = limit_point(m, er, er.external_loads, loads.forces("ULS S") - er.external_loads, cap=limit.cap)
+    G, inc = er.external_loads, loads.forces("ULS S") - er.external_loads
+    exact = limit_point(m, er, G, inc, cap=limit.cap)
     bound = exact.factor if exact.factor is not None else limit.cap
     assert limit.factor is not None and 0 < limit.factor <= bound * (1 + 2 * limit.rtol)
+    # the lower of the two signs of the mode, each solved alone
+    lam_cr, mode, b = critical_mode(m, er, G, inc)
+    assert limit.mode_factor == lam_cr and np.linalg.norm(mode, axis=1).max() == pytest.approx(1.0, rel=1e-15)
+    signs = {sign: limit_point(m, er, G, inc + sign * limit.amplitude * b, cap=limit.cap) for sign in (1, -1)}
+    assert limit.factor == signs[limit.sign].factor == min(r.factor if r.factor is not None else math.inf
+                                                           for r in signs.values())
     result.nonlinear, result.limit_point = rows, limit
     files = write_analysis(result, tmp_path)
     data = json.loads(files["nonlinear.json"].read_text())
