@@ -47,6 +47,8 @@ def report(name: str, r) -> None:
               f"{sum(x['change'] for x in rows) * 1e3:+.1f} mm")
     print(f"{name}_wall_time: {r.wall_time:.1f} s ({_load()})")
     print(f"{name}_remaining: {r.summary().splitlines()[1]}")
+    for label, value in r.report_rows()[-2:]:  # the report's rows: where the deviation remains, and why
+        print(f"{name}_report: {label}: {value}")
 
 
 def main(argv: list[str]) -> None:
