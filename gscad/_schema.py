@@ -477,6 +477,31 @@ NONLINEAR = Schema("gscad.nonlinear", {
     "limit_point": F("object", schema=LIMIT_POINT, nullable=True),
 }, format="gscad.nonlinear/1")
 
+# the erection (ErectedShape.to_dict: analysis/erected.json); section_forces (e, 2, 6): N, V2, V3, T, M2, M3 at
+# the start and end node of every element in its section frame (gscad.analysis.section_frame), N and N·m
+ERECTED_SHAPE = Schema("erected shape (ErectedShape.to_dict)", {
+    "nodes": F("array", ("n", 3)),
+    "elements": F("array", ("e", 2), "int", lo=0, hi="n"),
+    "element_member": F("array", ("e",), "int", lo=0),
+    "converged": F("bool"), "message": F("str"), "iterations": F("int", lo=0), "residual": F("number", lo=0),
+    "tolerance": F("number", lo=0), "resets": F("int", lo=0), "newton_iterations": F("int", lo=0),
+    "deviation": F("array", ("n",), lo=0),
+    "axial_force": F("array", ("e",)),
+    "moment": F("array", ("e", 2), lo=0),
+    "stress": F("array", ("e",), lo=0),
+    "allowable": F("number", lo=0),
+    "utilisation": F("array", ("e",), lo=0),
+    "active": F("list", item=F("bool"), length="e"),
+    "reactions": F("array", ("n", 3)),
+    "external_loads": F("array", ("n", 3)),
+    "torque": F("array", ("e",), nullable=True, required=False),
+    "directors": F("array", ("e", 3), nullable=True, required=False),
+    "section_forces": F("array", ("e", 2, 6), nullable=True, required=False),
+    "stable": F("bool", nullable=True, required=False),
+    "min_eigenvalue": F("number", nullable=True, required=False),
+    "eigenvalue_tolerance": F("number", nullable=True, required=False),
+}, tag=("type", "ErectedShape"))
+
 
 def built(where: str, name: str, make: Callable[[], Any]) -> Any:
     """``make()``; its failure (a value the schema let through but the constructor refuses: a guide

@@ -368,3 +368,29 @@ def test_newer_or_other_format_is_refused(files, tmp_path):
             path.write_text(json.dumps(data))
             with pytest.raises(InputError, match=expect):
                 _load(kind, path, tmp_path)
+
+
+def test_erected_shape_schema_matches_the_writer():
+    # ErectedShape.to_dict (analysis/erected.json) against its schema: every field the writer puts in is
+    # declared (unknown keys are refused), section_forces (e, 2, 6) checked against the elements; a result
+    # saved before the section forces existed is still valid
+    from gscad.analysis import relax
+
+    x = np.linspace(0.0, 1.0, 5)
+    model = StructuralModel.from_members([np.c_[x, 0 * x, 0 * x]], gscad.Tube(0.01, 0.001), gscad.Material.gfrp(),
+                                         supports=[[0, 0, 0]], support_kind="clamped")
+    loads = np.zeros((5, 3))
+    loads[-1, 2] = -1.0
+    data = json.loads(json.dumps(relax(model, loads=loads).to_dict()))
+    out = _schema.check(data, _schema.ERECTED_SHAPE, "erected.json")
+    assert out["section_forces"].shape == (4, 2, 6)
+    bad = copy.deepcopy(data)
+    bad["section_forces"] = bad["section_forces"][:-1]
+    with pytest.raises(InputError, match=r"erected.json: field 'section_forces' must be \(4, 2, 6\) numbers"):
+        _schema.check(bad, _schema.ERECTED_SHAPE, "erected.json")
+    bad = copy.deepcopy(data)
+    bad["section_force"] = bad.pop("section_forces")
+    with pytest.raises(InputError, match="unknown key 'section_force'"):
+        _schema.check(bad, _schema.ERECTED_SHAPE, "erected.json")
+    del data["section_forces"]
+    _schema.check(data, _schema.ERECTED_SHAPE, "erected.json")

@@ -674,27 +674,6 @@ class TwistSystem:
         """Twisting moment (v,) at every vertex, N·m, about the member direction: 2 GJ m / W."""
         return 2.0 * self.GJ * info[2] / self.W
 
-    def element_results(self, info):
-        """Per edge: torque (e,) (mean over its end vertices; an element at a free end takes its other
-        vertex's, since the couple applied there acts on the element's own twist), bending moments at the
-        start and end (e, 2, 2) as (M_n, M_g) components, N·m."""
-        e = self.e
-        Q = self.vertex_torque(info)
-        ev = info[1]
-        # M = B κ with κ = 2 (ω - ω̄) / W, in the frame of edge v0 (Mv0) and of edge v1 (Mv1)
-        Mv0 = np.stack([2 * self.B1 * ev[:, 0] / self.W, 2 * self.B2 * ev[:, 1] / self.W], axis=1)
-        Mv1 = np.stack([2 * self.B1 * ev[:, 2] / self.W, 2 * self.B2 * ev[:, 3] / self.W], axis=1)
-        torque = np.zeros(e)
-        M = np.zeros((e, 2, 2))
-        r0 = self.v0 < e
-        r1 = self.v1 < e
-        cnt = np.bincount(self.v0[r0], minlength=e) + np.bincount(self.v1[r1], minlength=e)
-        torque += (np.bincount(self.v0[r0], Q[r0], e) + np.bincount(self.v1[r1], Q[r1], e))
-        torque /= np.maximum(cnt, 1)
-        M[self.v0[r0], 1] = Mv0[r0]
-        M[self.v1[r1], 0] = Mv1[r1]
-        return torque, M
-
 
 def initial_directors(model: StructuralModel, x: np.ndarray, ep, eq, elem) -> np.ndarray:
     """(e, 3) unit directors ⟂ the edges: the net's normal at the start geometry, else +z.

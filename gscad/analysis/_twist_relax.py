@@ -481,11 +481,18 @@ class _TwistPath:
 
 def _result_twist(model, sysm, st, fext, medge, fixed, converged, message, iterations, res, tol, resets, nit,
                   term, stab: Stability | None) -> ErectedShape:
+    from gscad.analysis.section_frame import resolve, section_axes, twist_resultants
+
     E_el = model.n_elements
     gx, gth, N, info = sysm.gradient(st)
     F, _ = sysm._edge_frames(st)
-    T_e, M_e = sysm.element_results(info)
     el = sysm.elem
+    directors = np.zeros((E_el, 3))
+    directors[el] = F[4][: sysm.e]
+    sf = np.zeros((E_el, 2, 6))
+    sf[el] = resolve(section_axes(model, st.x, directors)[el], *twist_resultants(sysm, st))
+    T_e = sf[el, :, 3].mean(axis=1)
+    M_e = sf[el][:, :, 4:6]  # (M2, M3): the bending about y (E I_n, fibre v_n), about z = n (E I_g, v_g)
     secs = [model.member_section(int(k)) for k in model.element_member[el]]
     uniq = {id(s): s for s in secs}
     prop = {k: np.array([[s.A, s.I_n, s.I_g, s.v_n, s.v_g, torsion_modulus(s), s.kind == "tube"]])
@@ -505,8 +512,6 @@ def _result_twist(model, sysm, st, fext, medge, fixed, converged, message, itera
     stress[el] = np.sqrt(sigma**2 + 3 * tau**2)
     torque = np.zeros(E_el)
     torque[el] = T_e
-    directors = np.zeros((E_el, 3))
-    directors[el] = F[4][: sysm.e]
     active = np.zeros(E_el, dtype=bool)
     active[el] = True
     allowable = model.material.allowable(term)  # type: ignore[arg-type]
@@ -521,6 +526,7 @@ def _result_twist(model, sysm, st, fext, medge, fixed, converged, message, itera
                         elements=model.elements.copy(), element_member=model.element_member.copy(),
                         active=active,
                         reactions=reactions, external_loads=fext.copy(), torque=torque, directors=directors,
+                        section_forces=sf,
                         stable=None if stab is None else stab.stable,
                         min_eigenvalue=None if stab is None else stab.min_eigenvalue,
                         eigenvalue_tolerance=None if stab is None else stab.tolerance)

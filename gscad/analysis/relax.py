@@ -102,7 +102,8 @@ class ErectedShape:
             the pushes; a chord step on the last factorisation counts as one).
         deviation: (n,) float, m — distance of each node to the reference geometry.
         axial_force: (e,) float, N, tension + (0 for members left out).
-        moment: (e, 2) float, N·m — bending moment at the start and end node of each element.
+        moment: (e, 2) float, N·m — bending moment at the start and end node of each element: the norm of
+            (M2, M3) of ``section_forces``.
         stress: (e,) float, Pa — the stress compared with the allowable. 3-DOF rods: the largest fibre
             stress |N/A| + |M| v / I over both ends. With torsion: the von Mises equivalent
             sqrt(σ² + 3τ²) with σ = |N|/A + the bending stress (tube: |M| r / I; rectangle: the corner,
@@ -118,9 +119,21 @@ class ErectedShape:
         external_loads: (n, 3) float, N — the external nodal loads of this equilibrium (self-weight included
             when asked for).
         torque: (e,) float, N·m — twisting moment of each element about the member direction (right-hand
-            rule), zeros when the run had no torsion (``torsion`` off).
+            rule): T of ``section_forces`` (the mean of its two ends), zeros when the run had no torsion
+            (``torsion`` off).
         directors: (e, 3) float — the material director d1 (the section's ``n`` axis) of each element at
             equilibrium, zeros when the run had no torsion.
+        section_forces: (e, 2, 6) float, N and N·m — at the start node (index 0) and the end node (index 1)
+            of every element, the stress resultants (N, V2, V3, T, M2, M3) in the element's section frame
+            (:func:`gscad.analysis.section_frame.section_axes`): x along the element from its start node to
+            its end node, z the section's n axis (with torsion ``directors``, else the net's normal at the
+            erected nodes projected ⟂ x, sign continuous along each member), y = z × x (GSA's local y);
+            N along x (tension +), V2 along y, V3 along z, T about x, M2 about y (bending in the plane of x
+            and n), M3 about z (in-plane bending): the action of the part of the member beyond the section
+            (towards the end node) on the part before it. N, V2, V3, T are the same at both ends of an
+            element and dM2/ds = V3, dM3/ds = -V2 along it. By the method of sections on the discrete
+            rods, exact at their equilibrium (see :mod:`gscad.analysis.section_frame`); zeros for the
+            members left out.
         stable: True if the tangent stiffness at the equilibrium is positive definite, False if not (an
             unstable or neutral equilibrium), None if not assessed (no support, applied couples, a run
             that did not converge, or ``stability=False``).
@@ -153,9 +166,12 @@ class ErectedShape:
     stable: bool | None = None
     min_eigenvalue: float | None = None
     eigenvalue_tolerance: float | None = None
+    section_forces: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         e = len(self.elements)
+        self.section_forces = (np.zeros((e, 2, 6)) if self.section_forces is None
+                               else np.asarray(self.section_forces, dtype=float).reshape(e, 2, 6))
         self.torque = np.zeros(e) if self.torque is None else np.asarray(self.torque, dtype=float).reshape(e)
         self.directors = (np.zeros((e, 3)) if self.directors is None
                           else np.asarray(self.directors, dtype=float).reshape(e, 3))
@@ -211,7 +227,7 @@ class ErectedShape:
         data["external_loads"] = data["external_loads"].reshape(-1, 3)
         data["moment"] = data["moment"].reshape(-1, 2)
         data["elements"] = data["elements"].reshape(-1, 2)
-        for k in ("torque", "directors"):  # absent from results saved before torsion existed
+        for k in ("torque", "directors", "section_forces"):  # absent from results saved before they existed
             data[k] = None if data.get(k) is None else np.asarray(data[k], dtype=float)
         return cls(**data)
 
@@ -912,13 +928,15 @@ class _RodPath:
 
 def _result(model, sysm, x, fext, fixed, converged, message, iterations, res, tol, resets, nit, term,
             stab: Stability | None) -> ErectedShape:
+    from gscad.analysis.section_frame import resolve, rod_resultants, section_axes
+
     E_el = model.n_elements
     g, N, kb = sysm.gradient(x)
     axial = np.zeros(E_el)
     axial[sysm.elem] = N
-    Mv = sysm.vertex_moments(kb) if len(kb) else np.zeros(0)
-    slot = sysm.elem_vertex
-    moment = np.where(slot >= 0, Mv[np.maximum(slot, 0)] if len(Mv) else 0.0, 0.0)
+    sf = np.zeros((E_el, 2, 6))
+    sf[sysm.elem] = resolve(section_axes(model, x)[sysm.elem], *rod_resultants(sysm, x))
+    moment = np.hypot(sf[:, :, 4], sf[:, :, 5])
     A, inertia, _, v, _ = model.element_sections()
     stress = np.abs(axial) / A + moment.max(axis=1) * v / inertia
     active = np.zeros(E_el, dtype=bool)
@@ -931,7 +949,7 @@ def _result(model, sysm, x, fext, fixed, converged, message, iterations, res, to
                         deviation=dev, axial_force=axial, moment=moment, stress=stress, allowable=float(allowable),
                         utilisation=stress / allowable, elements=model.elements.copy(),
                         element_member=model.element_member.copy(), active=active,
-                        reactions=reactions, external_loads=fext.copy(),
+                        reactions=reactions, external_loads=fext.copy(), section_forces=sf,
                         stable=None if stab is None else stab.stable,
                         min_eigenvalue=None if stab is None else stab.min_eigenvalue,
                         eigenvalue_tolerance=None if stab is None else stab.tolerance)
