@@ -34,7 +34,10 @@ positions), from its equilibrium x0 under the erected state's loads G:
   equilibrium is accepted when its tangent stiffness is positive definite (no negative pivot in its LDLᵀ
   factors, the test of gscad.analysis.stability). A step that finds no stable equilibrium is halved; when it
   is below ``rtol`` λ the limit point is bracketed and ``factor`` is its stable end (a lower bound within
-  rtol: an unstable equilibrium found before the fold counts as beyond it, on the safe side). Up to ``cap``
+  rtol: an unstable equilibrium found before the fold counts as beyond it, on the safe side). The steps
+  double after a success and, once the tangent softens, stay below 0.6 of the distance to where the square
+  of its smallest eigenvalue (inverse iteration on the factors) extrapolates to zero: next to a fold it goes
+  as λ_limit - λ, so the path closes in on the fold with few refused steps. Up to ``cap``
   (the linear factor of the checks): none below it is reported as such. Load control cannot tell a fold from
   a path that turns very steep without one (an imperfect column close to its Euler load, which the elastica
   carries past it): such a path ends the search too, at a limit below the true one (the safe side).
@@ -59,11 +62,17 @@ __all__ = ["LimitPoint", "imperfection_amplitude", "scaled_mode", "critical_mode
 #: residual tolerance of an equilibrium: max(RTOL x the largest nodal force, ATOL), as relax
 RTOL, ATOL = 1e-7, 1e-6
 #: corrector budget per load step: chord steps (the last factorisation) and Newton steps (a new Hessian)
-CHORDS, NEWTONS = 25, 2
-#: a chord step is kept while it divides the residual by at least this
-CONTRACTION = 0.5
+CHORDS, NEWTONS = 25, 3
+#: a chord step is kept while it divides the residual by at least this; a Newton step that multiplies it by
+#: more than GROWTH ends the corrector (no equilibrium near)
+CONTRACTION, GROWTH = 0.5, 4.0
 #: a load step is refused when its corrector moves the nodes further than this times its predictor did
 JUMP = 1.0
+#: next to a fold the smallest eigenvalue μ of the tangent goes as √(λ_limit - λ): the step is at most this
+#: share of the distance to where μ² extrapolates to zero (from the last two stable states)
+FOLD_SHARE = 0.6
+#: inverse-iteration solves per estimate of μ (from the previous state's vector)
+INVERSE_STEPS = 6
 
 def imperfection_amplitude(spec, span: float, where: str = "analysis.imperfection") -> float:
     """The amplitude, m, of ``spec`` (``[analysis] imperfection``): "span/N" (N > 0) of ``span`` (m), a length
@@ -178,6 +187,19 @@ class _Path:
             return None
         return int(np.sum(d < 0))
 
+    def smallest(self, v: np.ndarray | None) -> tuple[float, np.ndarray]:
+        """(smallest eigenvalue μ of the factorised tangent, N/m, its vector (m,)) by inverse iteration from v
+        (the previous vector; None: a seeded random one): a few solves on the factors."""
+        p = self.order
+        v = np.random.default_rng(0).standard_normal(len(p)) if v is None else v
+        v = v / np.linalg.norm(v)
+        for _ in range(INVERSE_STEPS):
+            w = np.empty_like(v)
+            w[p] = self.lu.solve(v[p])
+            size = float(np.linalg.norm(w))
+            v = w / size
+        return 1.0 / size, v
+
     def solve(self, b: np.ndarray) -> np.ndarray:
         """(n, 3) K⁻¹ b of the last factorisation (b (n, 3), its fixed DOFs ignored)."""
         p = self.order
@@ -187,17 +209,19 @@ class _Path:
         out[self.free] = y
         return out.reshape(-1, 3)
 
-    def correct(self, x, lam) -> tuple[np.ndarray, bool]:
+    def correct(self, x, lam) -> tuple[np.ndarray, bool, int | None]:
         """Equilibrium at λ from x: chord steps on the last factorisation while they contract, then Newton
-        steps (each a new factorisation). Returns (x, converged)."""
+        steps (each a new factorisation). Returns (x, converged, negative pivots of the last Newton step's
+        factors: None when it took none)."""
         tol = self.tolerance(x, lam)
         R = self.residual(x, lam)
         res = float(np.abs(R).max())
         newton = 0
         chords = 0
+        neg = None
         while res > tol:
             if self.lu is None:
-                return x, False
+                return x, False, None
             xt = x + self.solve(R)
             Rt = self.residual(xt, lam)
             rt = float(np.abs(Rt).max())
@@ -207,21 +231,22 @@ class _Path:
                 x, R, res = xt, Rt, rt
                 continue
             if newton >= NEWTONS:
-                return x, False
+                return x, False, None
             newton += 1
-            if self.factor(x) is None:
-                return x, False
+            neg = self.factor(x)
+            if neg is None:
+                return x, False, None
             xt = x + self.solve(R)
             Rt = self.residual(xt, lam)
             rt = float(np.abs(Rt).max())
-            if not (math.isfinite(rt) and rt < res):  # Newton from here does not descend: no equilibrium near
-                return x, False
+            if not (math.isfinite(rt) and rt < GROWTH * res):  # Newton diverges from here: no equilibrium near
+                return x, False, None
             x, R, res = xt, Rt, rt
-        return x, True
+        return x, True, neg
 
 
 def limit_point(model: StructuralModel, erected: ErectedShape, loads: np.ndarray, increment: np.ndarray, *,
-                cap: float, rtol: float = 1e-2, factors=(), first_step: float | None = None) -> LimitPoint:
+                cap: float, rtol: float = 2e-2, factors=(), first_step: float | None = None) -> LimitPoint:
     """The first limit point of g(x) = ``loads`` + λ ``increment`` for λ in [0, cap] (see the module
     docstring), from the equilibrium under ``loads`` next to the erected state.
 
@@ -232,7 +257,7 @@ def limit_point(model: StructuralModel, erected: ErectedShape, loads: np.ndarray
         cap: largest λ followed (> 0).
         rtol: the bracket of the limit point, relative to λ (and to cap near λ = 0).
         factors: λ at which the equilibrium is kept in ``states`` (the path stops at each).
-        first_step: the first load step (default cap / 8).
+        first_step: the first load step (default cap / 16).
     """
     if not (math.isfinite(cap) and cap > 0):
         raise InputError(f"cap {cap!r} must be a finite load factor > 0")
@@ -255,7 +280,7 @@ def _start(model: StructuralModel, erected: ErectedShape, loads: np.ndarray, inc
     x = erected.nodes
     ok = path.factor(x) is not None
     if ok:
-        x, ok = path.correct(x, 0.0)
+        x, ok, _ = path.correct(x, 0.0)
     path.x0 = x if ok and path.factor(x) == 0 else None
     return path
 
@@ -263,13 +288,15 @@ def _start(model: StructuralModel, erected: ErectedShape, loads: np.ndarray, inc
 def _follow(path: _Path, x, cap, rtol, factors, first_step, origin) -> LimitPoint:
     """Load control from the stable equilibrium x (factorised) at λ = 0 up to cap (limit_point)."""
     wanted = sorted(float(f) for f in factors if 0 <= f <= cap)
-    lam, step, steps = 0.0, (cap / 8 if first_step is None else float(first_step)), 0
+    lam, step, steps = 0.0, (cap / 16 if first_step is None else float(first_step)), 0
     states, beyond = {}, None
     if x is None:
         message, beyond, x = "no stable equilibrium under the erection's own loads", 0.0, origin
     else:
         if wanted and wanted[0] == 0.0:
             states[0.0] = x.copy()
+        lowest = path.smallest(None)
+        last = (0.0, lowest[0])  # (λ, smallest eigenvalue of the tangent) at the last stable state
         while lam < cap:
             target = min(lam + step, cap)
             nxt = next((f for f in wanted if lam < f), None)
@@ -277,15 +304,21 @@ def _follow(path: _Path, x, cap, rtol, factors, first_step, origin) -> LimitPoin
                 target = nxt
             lu, x_prev = path.lu, x
             dx = (target - lam) * path.solve(path.inc)
-            xt, ok = path.correct(x + dx, target)
+            xt, ok, neg = path.correct(x + dx, target)
             # a corrector that moves further than the predictor has left the path (a jump over a fold to
             # another branch): the step is cut as when no equilibrium is found
             ok = ok and float(np.abs(xt - x - dx).max()) <= JUMP * float(np.abs(dx).max())
-            if ok and path.factor(xt) == 0:
+            # the stability test on the corrector's last Newton factors (a corrector step away), else on new ones
+            if ok and (neg if neg is not None else path.factor(xt)) == 0:
                 x, lam, steps = xt, target, steps + 1
                 if target in wanted:
                     states[target] = x.copy()
                 step *= 2.0
+                lowest = path.smallest(lowest[1])
+                if lowest[0] < last[1]:  # the tangent softens: not past the fold μ² extrapolates to 0
+                    fold = lam + lowest[0] ** 2 * (lam - last[0]) / (last[1] ** 2 - lowest[0] ** 2)
+                    step = min(step, max(FOLD_SHARE * (fold - lam), rtol * lam))
+                last = (lam, lowest[0])
                 continue
             path.lu, x = lu, x_prev  # back to the last stable state and its factorisation
             step = 0.5 * (target - lam)
@@ -364,7 +397,7 @@ def imperfection_loads(model: StructuralModel, erected: ErectedShape, loads: np.
 
 
 def imperfect_limit(model: StructuralModel, erected: ErectedShape, loads: np.ndarray, increment: np.ndarray,
-                    amplitude: float, *, cap: float, rtol: float = 1e-2, executor=None, name: str = "",
+                    amplitude: float, *, cap: float, rtol: float = 2e-2, executor=None, name: str = "",
                     linear_factor: float | None = None) -> LimitPoint:
     """The lower first limit point of the two signs of the rod model's critical mode scaled to ``amplitude``
     (m) (both signs: see the module docstring), up to ``cap`` (the linear factor of the checks).
