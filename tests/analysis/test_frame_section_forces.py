@@ -200,3 +200,24 @@ def test_tube_stress_of_the_section_forces():
     np.testing.assert_allclose(section_stress(model, f), math.sqrt(sigma**2 + 3 * tau**2), rtol=1e-12)
     with pytest.raises(InputError, match="forces"):
         section_stress(model, f[:, 0])
+
+
+@pytest.mark.parametrize("section", [TUBE, LATH], ids=["tube (3-DOF rods)", "lath (twisting rods)"])
+def test_erection_and_frame_give_the_same_section_forces_under_a_small_load(section):
+    # the erection's section forces (ErectedShape.section_forces) and the frame's share the convention and
+    # the axes (the check adds them component by component): a straight cantilever erected under a small
+    # tip load at an angle (geometrically linear, P L² / EI = 1e-4) gives the frame's forces, every
+    # component at both ends (the lath's directors, from the twisting rods, give the frame's axes)
+    from gscad.analysis.relax import relax
+
+    model, L = cantilever(section, n=24)
+    P = 1e-4 * MAT.E * section.I / L**2
+    F = np.zeros((model.n_nodes, 3))
+    F[-1] = P * np.array([0.3, 0.6, 0.8])
+    er = relax(model, loads=F)
+    assert er.converged and er.torsion == (section is LATH)
+    lin = fr.linear(fr.build_frame(model, er.nodes, directors=er.directors if er.torsion else None), F)
+    scale = np.abs(lin.section_forces).max()
+    # |M| at the root (the frame stands on the erected, slightly deflected nodes)
+    assert np.hypot(*lin.section_forces[0, 0, 4:]) == pytest.approx(P * L, rel=1e-3)
+    np.testing.assert_allclose(er.section_forces, lin.section_forces, rtol=0, atol=1e-3 * scale)
