@@ -1,19 +1,24 @@
 """Benchmark of the guide-curve search on the built-in demo (gscad.data.demo): parallel efficiency.
 
-1,000 trials (a trial = guides + compass net + coverage + stress) at 1.0 m pitch, in one run: serially (the
-baseline), with a process pool of 2 workers and on a dask ``LocalCluster`` of 2 worker processes (one
+1,000 trials (a trial = guides + compass net + coverage + stress) at 1.0 m pitch, in one run, ``--repeat``
+times in turn: serially (the baseline), with a process pool of 2 workers and on a dask ``LocalCluster`` of
+2 worker processes (one
 thread each, started under ``gscad.compass.search.DASK_WORKER_CONFIG``: no statistical profiler, no
 ``MALLOC_TRIM_THRESHOLD_``; started before the clock, its start-up printed apart; ``--dask-defaults`` adds
 a run on a cluster with dask's default worker config, which costs about a fifth more CPU per trial). Prints ``name: value unit`` lines:
 wall times, the ratio of each to the serial wall (target >= 1.7 with 2 workers), the CPU seconds of the
 parent and of the workers (on dask: split into the trial threads and the workers' other threads), the load average before and after each run (other users share the cores), the
-serial fraction of the search (wall outside the trial evaluation, from the serial run), the per-task
-overhead of each executor (a task that does nothing, median of 30), the CPU that 1 and 2 busy processes of
+serial fraction of the search (wall outside the trial evaluation, from the serial run), the tail of each
+run (the wall after the last trial: the exact rebuild of the best, which the parallel runs start ahead
+while the workers run the last generations), the per-task overhead of each executor (a task that does
+nothing, median of 30; on dask also a call to an actor, as the search makes), the CPU that 1 and 2 busy processes of
 this session get (the ceiling of the ratio on a shared machine right now), and whether each table equals
 the serial one (it must: the search splits each phase into the same fixed groups whatever runs them).
 
     python benchmarks/bench_search.py [--trials 1000] [--pitches 1.0] [--workers 2] [--no-dask]
-                                      [--dask-defaults]
+                                      [--dask-defaults] [--repeat 3]
+
+The last lines give each parallel run's ratio over the repeats (median, best, worst).
 """
 
 from __future__ import annotations
@@ -38,6 +43,13 @@ def _load() -> str:
 
 def _noop() -> int:
     return 0
+
+
+class _Echo:
+    """An actor that does nothing, called as the search calls its actors (a coroutine on the worker)."""
+
+    async def run(self, x: int) -> int:
+        return x
 
 
 def _worker_cpu() -> float:
@@ -126,6 +138,15 @@ def main() -> None:
                 client.submit(_noop, pure=False).result()
                 lat.append(time.perf_counter() - t)
             print(f"{name}_task_overhead: {1e3 * statistics.median(lat):.2f} ms per task (median of 30)")
+            echo = client.submit(_Echo, actor=True, pure=False).result()
+            lat = []
+            for _ in range(30):
+                t = time.perf_counter()
+                echo.run(0).result()
+                lat.append(time.perf_counter() - t)
+            print(f"{name}_actor_call_overhead: {1e3 * statistics.median(lat):.2f} ms per call (median of 30; the "
+                  "search calls one actor per worker, as here)")
+            del echo
             clients[name] = (client, cluster)
     from concurrent.futures import ProcessPoolExecutor
 

@@ -28,7 +28,11 @@ depend on the executor, so the table is identical serially, with a process pool 
     res = search_guides(domain, cut, 1.0, tube, gfrp, trials=5000, scheduler="tcp://scheduler:8786")
 
 (``scheduler`` also takes a ``distributed.Client``; the design file's ``[search] scheduler`` and
-``gscad search --scheduler`` reach it.) The workers need gscad installed, the same version. Start them
+``gscad search --scheduler`` reach it.) On a cluster the problem is held by one actor per worker, which
+the client calls directly: a generation of the refinement waits for one message each way, not for a
+task's trip through the scheduler (~13 ms on a LocalCluster, and the ~22 generations wait for one each);
+a call that fails (a worker lost) runs again as a task. Workers that join during a search are used by
+the next one. The workers need gscad installed, the same version. Start them
 with :data:`DASK_WORKER_CONFIG` (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False`` and no
 ``MALLOC_TRIM_THRESHOLD_`` in ``distributed.nanny.pre-spawn-environ``): with dask's defaults a worker
 spends about a fifth more CPU per trial than a process-pool worker (measured, benchmarks/bench_search.py):
@@ -43,7 +47,10 @@ CPU per trial of the demo at 1 m, about 6x less than the numpy code they replace
 numbers to the last bit); the best
 guides are then built again with the exact :class:`~gscad.compass.guides.GuideCurves` constructors
 and measured again (``SearchResult.best``; the next best feasible trial is taken if that one is no
-longer feasible). The target samples and the domain are sent to each worker once (a pool made here, or
+longer feasible). When the trials run elsewhere (workers, an executor, a cluster), that rebuild starts
+ahead, in a thread of the caller's process, for the best trial so far once ``AHEAD_GENERATIONS``
+generations are left; the search then ends with it done or under way (it was 5-8 % of a serial
+search's wall, the serial part that capped the speed-up of 2 workers). The target samples and the domain are sent to each worker once (a pool made here, or
 scattered on a Dask cluster) or with each task (an executor you pass), never per trial.
 
 Guide kinds: "geodesic", "planar" (normal sections through O), "vertical" (sections by vertical planes
@@ -106,7 +113,7 @@ from gscad.errors import GscadError, InputError, MissingExtraError
 
 __all__ = ["SearchSpace", "SearchResult", "search_guides", "evaluate_guides", "exact_guides", "OBJECTIVES",
            "KINDS", "TABLE_COLUMNS", "worker_count", "FORCE_WORKERS_ENV", "connect_scheduler",
-           "SCHEDULER_TIMEOUT", "DASK_WORKER_CONFIG"]
+           "SCHEDULER_TIMEOUT", "DASK_WORKER_CONFIG", "AHEAD_GENERATIONS"]
 
 log = logging.getLogger(__name__)
 
@@ -509,7 +516,7 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
     eng = _Engine(problem, runner, trials, progress_bar, callback)
     # the trials run elsewhere (workers, an executor, a cluster): this process rebuilds the best ahead
     ahead = None if runner.func is _run_here else _Ahead(domain, problem, eng)
-    message, interrupted, stopped = "", False, False
+    message, interrupted = "", False
     try:
         if not free:
             eng.evaluate([_decode(space, free, fixed, np.zeros(0))])
@@ -537,7 +544,8 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
                     xs = np.atleast_2d(xs.T)
                     rs = eng.evaluate([_decode(space, free, fixed, x) for x in xs])
                     best = eng.best
-                    if ahead is not None and trials - len(eng.rows) <= AHEAD_GENERATIONS * pop and best["feasible"]:
+                    if (ahead is not None and best is not None and best["feasible"]
+                            and trials - len(eng.rows) <= AHEAD_GENERATIONS * pop):
                         ahead.start(best)
                     return np.array([r["score"] for r in rs])
 
@@ -551,7 +559,6 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
                            "differential evolution"
                            + ("" if de.nit >= gens else f" (stopped early: {de.message})"))
     except _Stop as exc:
-        stopped = True
         message = str(exc)
     except KeyboardInterrupt:
         interrupted = True
