@@ -11,8 +11,8 @@ parent and of the workers (on dask: split into the trial threads and the workers
 serial fraction of the search (wall outside the trial evaluation, from the serial run), the tail of each
 run (the wall after the last trial: the exact rebuild of the best, which the parallel runs start ahead
 while the workers run the last generations), the per-task overhead of each executor (a task that does
-nothing, median of 30; on dask also a call to an actor, as the search makes), the CPU that 1 and 2 busy processes of
-this session get (the ceiling of the ratio on a shared machine right now), and whether each table equals
+nothing, median of 30; on dask also a call to an actor, as the search makes), the CPU that 1 and 2 busy
+processes of this session get (the ceiling of the ratio on a shared machine right now), and whether each table equals
 the serial one (it must: the search splits each phase into the same fixed groups whatever runs them).
 
     python benchmarks/bench_search.py [--trials 1000] [--pitches 1.0] [--workers 2] [--no-dask]
@@ -144,8 +144,8 @@ def main() -> None:
                 t = time.perf_counter()
                 echo.run(0).result()
                 lat.append(time.perf_counter() - t)
-            print(f"{name}_actor_call_overhead: {1e3 * statistics.median(lat):.2f} ms per call (median of 30; the "
-                  "search calls one actor per worker, as here)")
+            print(f"{name}_actor_call_overhead: {1e3 * statistics.median(lat):.2f} ms per call (median of 30; "
+                  "the search calls one actor per worker, as here)")
             del echo
             clients[name] = (client, cluster)
     from concurrent.futures import ProcessPoolExecutor

@@ -50,8 +50,9 @@ and measured again (``SearchResult.best``; the next best feasible trial is taken
 longer feasible). When the trials run elsewhere (workers, an executor, a cluster), that rebuild starts
 ahead, in a thread of the caller's process, for the best trial so far once ``AHEAD_GENERATIONS``
 generations are left; the search then ends with it done or under way (it was 5-8 % of a serial
-search's wall, the serial part that capped the speed-up of 2 workers). The target samples and the domain are sent to each worker once (a pool made here, or
-scattered on a Dask cluster) or with each task (an executor you pass), never per trial.
+search's wall, the serial part that capped the speed-up of 2 workers). The target samples and the
+domain are sent to each worker once (a pool made here, or scattered on a Dask cluster and held by the
+workers' actors) or with each task (an executor you pass), never per trial.
 
 Guide kinds: "geodesic", "planar" (normal sections through O), "vertical" (sections by vertical planes
 through O) and "iso" (the iso-parametric lines through O; no angles). The kind is one more search
@@ -493,8 +494,8 @@ def search_guides(domain, target, pitch: float, section, material, *, space: Sea
         threads = client.nthreads()
         shared = client.scatter(payload, broadcast=True)  # sent to every worker once
         # one actor per worker holds the problem; the client calls it directly (no scheduler round trip)
-        actor_jobs = [client.submit(_Actor, shared, actor=True, workers=[a], allow_other_workers=False, pure=False)
-                      for a in threads]
+        actor_jobs = [client.submit(_Actor, shared, actor=True, workers=[a], allow_other_workers=False,
+                                    pure=False) for a in threads]
         actors = client.gather(actor_jobs)
         slots = [actor for actor, n in zip(actors, threads.values()) for _ in range(max(int(n), 1))]
         runner = partial(_run_actors, client, slots, token, shared)
