@@ -169,11 +169,16 @@ def main() -> None:
           f"sched_autogroup_enabled = {autogroup})")
 
     ratios: dict = {}  # (pitch, run name) -> the ratio of each repeat
+    of_ceiling: dict = {}  # (pitch, run name) -> each repeat's ratio / the ceiling measured before it
     for pitch, rep in ((float(p), r) for p in args.pitches.split(",") for r in range(1, args.repeat + 1)):
         runs = [("serial", {"max_workers": 1}), (f"pool_{nw}", {"max_workers": nw})]
         runs += [(name, {"scheduler": client}) for name, (client, _) in clients.items()]
         walls, tables = {}, {}
         print(f"repeat: {rep} of {args.repeat} (pitch {pitch:g} m; the runs of a repeat follow each other)")
+        if rep > 1:  # the machine's ceiling again, just before this repeat's runs
+            one, many = _cpu_share(1), _cpu_share(nw)
+            print(f"ceiling_ratio: {many / one:.2f} (repeat {rep}; load {_load()})")
+        ceiling = many / one
         for name, how in runs:
             tag = f"pitch_{pitch:g}m_{name}"
             evaluating, tail = [0.0], [0.0]
@@ -229,12 +234,14 @@ def main() -> None:
             if name != "serial":
                 ratio = walls["serial"] / dt
                 ratios.setdefault((pitch, name), []).append(ratio)
+                of_ceiling.setdefault((pitch, name), []).append(ratio / ceiling)
                 print(f"ratio: {ratio:.2f} (pitch {pitch:g} m, serial wall / {name} wall; efficiency "
                       f"{100 * ratio / nw:.0f} % of {nw} workers; target >= 1.7)")
                 print(f"{tag}_same_table_as_serial: {_same(tables['serial'], res.table)}")
     for (pitch, name), rs in ratios.items():
         print(f"ratio_pitch_{pitch:g}m_{name}: median {statistics.median(rs):.2f}, best {max(rs):.2f}, worst "
-              f"{min(rs):.2f} ({len(rs)} repeats; ceiling {many / one:.2f} measured before; target >= 1.7)")
+              f"{min(rs):.2f} ({len(rs)} repeats; target >= 1.7); median share of the ceiling measured before "
+              f"each repeat {100 * statistics.median(of_ceiling[pitch, name]):.0f} %")
     for client, cluster in clients.values():
         client.close()
         cluster.close()
