@@ -278,6 +278,12 @@ def _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational
                 out[k, l, c] = val / aw[0, 0, 3]
 
 
+#: the same kernel inlined into _power_kernel's loop (numba IR inlining, so no cache of its own): the call
+#: per point cost _power_kernel 30 % (order 1, one process, interleaved: 4.0 against 5.8 M points/s before
+#: the kernel was shared), inlined 21 % (4.6); the compass kernels, which do more per point, keep the call
+_derivatives_inlined = njit(nogil=True, inline="always")(_derivatives_at.py_func)
+
+
 @njit(cache=True, nogil=True)
 def _power_kernel(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, u, v, order,
                   rational, out):  # pragma: no cover - compiled
@@ -289,8 +295,8 @@ def _power_kernel(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, u, v, orde
             for l in range(order + 1 - k, order + 1):
                 for c in range(3):
                     out[n, k, l, c] = 0.0
-        _derivatives_at(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u[n], v[n], order, bu,
-                        bv, pu, pv, row, aw, out[n])
+        _derivatives_inlined(coef, n_vspans, ubreaks, u_inv_h, vbreaks, v_inv_h, rational, u[n], v[n], order, bu,
+                             bv, pu, pv, row, aw, out[n])
 
 
 @njit(cache=True, inline="always")
