@@ -68,8 +68,9 @@ def _kirchhoff(section, end, tangent, length, F0, m0):
         return np.r_[y[:3] - end, 0.5 * np.array([D[2, 1] - D[1, 2], D[0, 2] - D[2, 0], D[1, 0] - D[0, 1]])
                      * np.abs(p[3:]).max()]
 
-    out = root(residual, np.r_[F0, m0], method="hybr", options={"xtol": 1e-13})
-    assert out.success and np.abs(residual(out.x)[:3]).max() < 1e-9, out.message
+    out = root(residual, np.r_[F0, m0], method="hybr", options={"xtol": 1e-12})
+    res = residual(out.x)  # at the integration's noise floor hybr may stop with "not making good progress"
+    assert np.abs(res[:3]).max() < 1e-9 * length and np.abs(res[3:]).max() < 1e-9 * np.abs(out.x[3:]).max(), res
     return out.x[:3], shoot(out.x)
 
 
