@@ -21,13 +21,16 @@ crossed by the member's own energy terms that involve DOFs on both sides (the el
 the bending/twist vertices at p and at q, or the clamp's ghost vertex); the force and the moment that the
 part before the cut exerts on the part beyond are minus the gradients of these terms on the beyond side's
 DOFs (nodes after p, edges from k on: the twist angle θ_k is a rotation about t_k, the rotation of every
-material frame by δω being δx_i = δω × x_i, δθ_e = δω·t_e with the frames refreshed). Terms wholly on one
-side exert no net force or moment on it (translation and rotation invariance), so at equilibrium F equals
-minus the loads beyond the cut (a cantilever's tip load) and M their moment: statics hold to the residual.
-The moment is taken about q, and about p by M_p = M_q + (x_q - x_p) × F (no load between the nodes: F is
-one value per element). These moments are the vertex moments dE/dφ conjugate to the turning angle φ
-(2 B |κb| / (W cos²(φ/2)) for an isotropic rod), not B κ = 2 B |κb| / W: they agree to O(φ²). Dead
-couples on the elements (``relax(moments=...)``) are loads beyond the cut of their own element.
+material frame by δω being δx_i = δω × x_i, δθ_e = δω·t_e with the frames refreshed), so the section's
+resultants are these gradients. Terms wholly on one side exert no net force or moment on it (translation
+and rotation invariance), so at equilibrium F is the sum of the loads beyond the cut (a cantilever's tip
+load) and M their moment about the section's node: statics hold to the residual. An element ending at a
+clamp takes its moment from the part before the cut instead (the clamp's fixed frame is beyond it, not a
+DOF). The moment is taken about q, and about p by M_p = M_q + (x_q - x_p) × F (no load between the nodes:
+F is one value per element). These moments are the vertex moments dE/dφ conjugate to the turning angle φ
+(2 B |κb| / (W cos²(φ/2)) for an isotropic rod), not B κ = 2 B |κb| / W: they agree to O(φ²). A dead
+couple on an element (``relax(moments=...)``) counts as beyond the sections at both its ends (before them
+for an element ending at a clamp, whose moments are taken from the part before the cut).
 """
 
 from __future__ import annotations
