@@ -134,8 +134,8 @@ def bench_demo_erection(tight: float = 1e-10):
 
 def bench_large_erection():
     """The demo grid at 0.18 m pitch (about 10,000 nodes; target <= 10 s Newton-first, issue 13) and at
-    0.25 m with two elements per segment (about 16,000 nodes). Not at a tight tolerance: there Newton meets
-    the round-off of the forces and the Newton-first run falls back to dynamic relaxation."""
+    0.25 m with two elements per segment (about 16,000 nodes), at the default tolerance (``--erection``: the
+    10,000 nodes at rtol = atol = 1e-9 too, against the tree of the time issue 13 was filed)."""
     for pitch, subdivide in ((0.18, 1), (0.25, 2)):
         model = _demo_model(pitch, subdivide)
         compare_erection(f"{model.n_nodes}_nodes", model, self_weight=True, max_iterations=400_000)
@@ -288,7 +288,7 @@ def _erection_cases(large: bool):
     """(name, model, relax keywords) of the issue's erection targets: the cantilever (80 elements) and the
     elastica (20, 80) of bench_closed_forms at the default tolerance and at rtol = atol = 1e-10, and, with
     ``large``, the demo grid at 0.18 m pitch (about 10,000 nodes) at the default tolerance and at
-    rtol = atol = 1e-9 (1e-10 is below the round-off of its forces)."""
+    rtol = atol = 1e-9 (1e-10 not tried on it)."""
     tube, mat, L = Tube(0.010, 0.001), Material.gfrp(), 2.0
     x = np.linspace(0.0, L, 81)
     cant = StructuralModel.from_members([np.c_[x, 0 * x, 0 * x]], tube, mat, supports=[[0, 0, 0]],
