@@ -234,13 +234,15 @@ def governing_element_rows(checks, erected) -> list[Row]:
 
 def _limit_point_row(lp) -> Row:
     """The report's row of the first limit point of the imperfect structure (a LimitPoint), beside the linear
-    buckling factor: report only, not in the verdict; marked FAIL when below 1 (the design load not reached)."""
+    buckling factor: report only, not in the verdict (it comes from the rod model, which has no layer
+    eccentricity and is softer than the frame the buckling check uses); marked "warning" when below 1 (the
+    design load not reached in that model)."""
     what = (f"{lp.amplitude * 1e3:.0f} mm imperfection in the {'+' if lp.sign > 0 else '-'} critical mode of "
             f"the rod model (its λ_cr {lp.mode_factor:.2f})" if lp.amplitude > 0 else "no imperfection")
     value = (f"{lp.factor:.2f} x {lp.combination}" if lp.factor is not None
              else f"no limit point below {lp.cap:.2f} x {lp.combination}")
     return Row("first limit point, imperfect structure (nonlinear, report only)", f"{value} ({what})",
-               "FAIL" if lp.factor is not None and lp.factor < 1 else "ok")
+               "warning" if lp.factor is not None and lp.factor < 1 else "ok")
 
 
 def _verdict(ok: bool | None) -> str:

@@ -49,7 +49,7 @@ if TYPE_CHECKING:
     from gscad.surfaces import Surface
 
 __all__ = ["CheckItem", "CombinationResult", "Checks", "check", "combined_stress", "section_stress",
-           "design_deviation", "stiffness_ratio", "nonlinear_response", "support_span"]
+           "design_deviation", "stiffness_ratio", "nonlinear_response", "support_span", "erected_n_axes"]
 
 
 @dataclass
@@ -327,7 +327,7 @@ def check(
     used = np.zeros(model.n_nodes, dtype=bool)
     used[model.elements[erected.active].ravel()] = True
     worst_node = int(np.flatnonzero(used)[np.argmax(dev[used])])
-    directors = _directors(model, erected)
+    directors = erected_n_axes(model, erected)
     frame = fr.build_frame(model, erected.nodes, crossings=crossings, include_bracing=braced,
                            directors=directors)
     K = frame.stiffness()
@@ -444,7 +444,7 @@ def design_deviation(model: StructuralModel, erected: ErectedShape,
     return np.linalg.norm(x - np.asarray(pts, dtype=float).reshape(x.shape), axis=1)
 
 
-def _directors(model: StructuralModel, erected: ErectedShape) -> np.ndarray:
+def erected_n_axes(model: StructuralModel, erected: ErectedShape) -> np.ndarray:
     """(e, 3) the section's n axis of every element in the erected state (section_frame.section_axes): the
     material directors of a run with torsion, else the net's normal; the section frame the erection's section
     forces are resolved in (computed once for the frames of a check)."""
@@ -522,7 +522,7 @@ def stiffness_ratio(model: StructuralModel, erected: ErectedShape, loads: np.nda
     if measure not in ("max", "compliance"):
         raise InputError(f"measure {measure!r} must be 'max' or 'compliance'")
     f = np.asarray(loads, dtype=float)
-    directors = _directors(model, erected)
+    directors = erected_n_axes(model, erected)
     braced = fr.linear(fr.build_frame(model, erected.nodes, crossings=crossings, directors=directors), f)
     ratios = _stiffness_ratios(model, erected, f, braced, crossings, directors)
     return ratios[0] if measure == "max" else ratios[1]

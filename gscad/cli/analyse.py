@@ -208,11 +208,12 @@ def _mode_figure(result, path: Path) -> None:
     """The buckling mode of the governing combination, drawn on the erected shape."""
     from gscad._files import save_figure
     from gscad.analysis import frame as fr
+    from gscad.analysis.checks import erected_n_axes
     from gscad.analysis.plots import mode_figure
 
     ch, erected, model = result.checks, result.erected, result.model
     worst = ch.governing("buckling_factor")
-    frm = fr.build_frame(model, erected.nodes)
+    frm = fr.build_frame(model, erected.nodes, directors=erected_n_axes(model, erected))
     bk = fr.buckling(frm, result.loads.forces(worst.name) - erected.external_loads,
                      prestress=erected.axial_force, k=1)
     save_figure(mode_figure(erected.nodes, model.elements, bk.modes[0], bk.critical,

@@ -477,7 +477,7 @@ def nonlinear_checks(result: Any, factors: Sequence[float], imperfection: Any = 
     import numpy as np
 
     from gscad.analysis import frame as fr
-    from gscad.analysis.checks import nonlinear_response
+    from gscad.analysis.checks import erected_n_axes, nonlinear_response
     from gscad.analysis.imperfection import imperfect_limit, imperfection_amplitude
 
     ch, e = result.checks, result.erected
@@ -489,7 +489,8 @@ def nonlinear_checks(result: Any, factors: Sequence[float], imperfection: Any = 
     inc = result.loads.forces(g.name) - G
     elsewhere = ([] if executor is None else
                  [executor.submit(nonlinear_response, result.model, e, G + float(f) * inc) for f in factors[1:]])
-    lin = fr.linear(fr.build_frame(result.model, e.nodes), inc).max_displacement if factors else 0.0
+    lin = (fr.linear(fr.build_frame(result.model, e.nodes, directors=erected_n_axes(result.model, e)),
+                     inc).max_displacement if factors else 0.0)
 
     def row(f: float, r: Any) -> dict:
         d = float(np.linalg.norm(r.nodes - e.nodes, axis=1).max())

@@ -17,7 +17,7 @@ from scipy.optimize import minimize_scalar
 
 from gscad.analysis import StructuralModel, relax
 from gscad.analysis.imperfection import (
-    critical_mode, imperfect_limit, imperfection_amplitude, imperfection_loads, limit_point, scaled_mode,
+    LimitPoint, critical_mode, imperfect_limit, imperfection_amplitude, imperfection_loads, limit_point, scaled_mode,
 )
 from gscad.config import DesignConfig
 from gscad.errors import InputError
@@ -189,3 +189,17 @@ def test_small_dome_limit_point_in_the_analysis_json(tmp_path):
     data = json.loads(files["nonlinear.json"].read_text())
     _schema.check(data, _schema.NONLINEAR, "nonlinear.json")
     assert data["limit_point"]["factor"] == limit.factor and data["factors"] == rows
+
+
+def test_the_report_marks_a_limit_point_below_the_design_load_as_a_warning_not_a_verdict():
+    from gscad.pipeline_outputs import _limit_point_row
+
+    def lp(factor):
+        return LimitPoint(factor=factor, cap=4.0, beyond=None if factor is None else factor * 1.02, amplitude=0.05,
+                          sign=-1, max_displacement=0.08, node=3, steps=8, newton=20, chords=70, rtol=0.02,
+                          message="", combination="ULS W", linear_factor=4.0, mode_factor=1.5)
+
+    assert _limit_point_row(lp(0.98)).verdict == "warning"  # below 1: the design load not reached in the rod model
+    assert _limit_point_row(lp(1.3)).verdict == "ok"
+    row = _limit_point_row(lp(None))
+    assert row.verdict == "ok" and "no limit point below 4.00 x ULS W" in row.value
