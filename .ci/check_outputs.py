@@ -69,8 +69,18 @@ def check_gwa(path: Path) -> str:
 
 
 def check_json(path: Path) -> str:
-    json.loads(path.read_text(encoding="utf-8"))
-    return "loads"
+    from gscad import _schema
+
+    data = json.loads(path.read_text(encoding="utf-8"))
+    schema = {"erected.json": _schema.ERECTED_SHAPE, "nonlinear.json": _schema.NONLINEAR}.get(path.name)
+    if schema is None:
+        return "loads"
+    _schema.check(data, schema, path.name)
+    if path.name == "erected.json":
+        f = data["section_forces"]
+        if len(f) != len(data["elements"]) or any(len(end) != 6 for e in f for end in e):
+            raise AssertionError("section_forces is not (e, 2, 6)")
+    return f"matches the schema ({schema.name})"
 
 
 def check_png(path: Path) -> str:
@@ -113,7 +123,7 @@ REQUIRED = ["report.html", "report.md", "summary.json", "shape/target.step", "sh
             "fabrication/cutting_list.csv", "fabrication/flat_grid.dxf", "fabrication/flat_grid.pdf",
             "fabrication/flat_grid.png",
             "fabrication/gridshell.step", "fabrication/flat_grid.step", "fabrication/gridshell.glb",
-            "analysis/model.gwa", "analysis/erected.json", "analysis/stress.png"]
+            "analysis/model.gwa", "analysis/erected.json", "analysis/nonlinear.json", "analysis/stress.png"]
 
 
 def check_verdict(folder: Path) -> list[str]:
