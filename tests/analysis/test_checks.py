@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from analysis_helpers import braced_cap
 
 from gscad.analysis import frame as fr
 from gscad.analysis.checks import Checks, check, nonlinear_response, stiffness_ratio
@@ -41,17 +42,7 @@ def test_nonlinear_response_small_load_is_linear():
 
 
 def _braced_grid(n=5, extra_bar=None):
-    """n x n bars on a shallow cap, one diagonal brace per cell, border pinned; ``extra_bar(P)`` returns a
-    further bar polyline from the (n, n, 3) grid points P."""
-    s = np.linspace(0, 4, n)
-    X, Y = np.meshgrid(s, s, indexing="ij")
-    P = np.stack([X, Y, 1.5 - 0.09 * ((X - 2) ** 2 + (Y - 2) ** 2)], axis=-1)
-    lines = [P[i] for i in range(n)] + [P[:, j] for j in range(n)]
-    braces = [np.array([P[i, j], P[i + 1, j + 1]]) for i in range(n - 1) for j in range(n - 1)]
-    border = np.vstack([P[0], P[-1], P[1:-1, 0], P[1:-1, -1]])
-    extra = [] if extra_bar is None else [extra_bar(P)]
-    return StructuralModel.from_members(lines + braces + extra, TUBE, MAT, supports=border,
-                                        kinds=["bar"] * (2 * n) + ["brace"] * len(braces) + ["bar"] * len(extra))
+    return braced_cap(TUBE, MAT, n, extra_bar)
 
 
 def test_checks_and_stiffness_ratio():

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from analysis_helpers import spherical_cap
 
 from gscad.analysis import frame as fr
 from gscad.analysis.checks import section_stress
@@ -137,14 +138,7 @@ def test_simply_supported_beam_under_uniform_load():
 
 
 def dome(section=TUBE, n=7, span=6.0, rise=1.2, eccentricity=0.0):
-    R = (span**2 / 2 + rise**2) / (2 * rise)
-    s = np.linspace(-span / 2, span / 2, n)
-    X, Y = np.meshgrid(s, s, indexing="ij")
-    P = np.stack([X, Y, np.sqrt(R**2 - X**2 - Y**2) - (R - rise)], axis=-1)
-    lines = [P[i] for i in range(n)] + [P[:, j] for j in range(n)]
-    border = np.vstack([P[0], P[-1], P[1:-1, 0], P[1:-1, -1]])
-    return StructuralModel.from_members(lines, section, MAT, supports=border, families=[0] * n + [1] * n,
-                                        eccentricity=eccentricity)
+    return spherical_cap(section, MAT, n, span, rise, families=[0] * n + [1] * n, eccentricity=eccentricity)[0]
 
 
 @pytest.mark.parametrize("eccentricity", [0.0, 0.03])

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from analysis_helpers import braced_cap
 from scipy.optimize import minimize_scalar
 
 from gscad.analysis import StructuralModel, relax
@@ -149,16 +150,7 @@ def test_small_dome_limit_point_in_the_analysis_json(tmp_path):
     from gscad.pipeline_outputs import write_analysis
     from gscad.stages.structure import nonlinear_checks, nonlinear_path
 
-    n = 5
-    s = np.linspace(0, 4, n)
-    X, Y = np.meshgrid(s, s, indexing="ij")
-    P = np.stack([X, Y, 1.5 - 0.09 * ((X - 2) ** 2 + (Y - 2) ** 2)], axis=-1)
-    lines = [P[i] for i in range(n)] + [P[:, j] for j in range(n)]
-    braces = [np.array([P[i, j], P[i + 1, j + 1]]) for i in range(n - 1) for j in range(n - 1)]
-    border = np.vstack([P[0], P[-1], P[1:-1, 0], P[1:-1, -1]])
-    tube = Tube(0.0417, 0.0035)
-    m = StructuralModel.from_members(lines + braces, tube, MAT, supports=border,
-                                     kinds=["bar"] * (2 * n) + ["brace"] * len(braces))
+    m = braced_cap(Tube(0.0417, 0.0035), MAT)
     er = relax(m, self_weight=True)
     F = np.zeros((m.n_nodes, 3))
     F[:, 2] = -2000.0

@@ -6,6 +6,7 @@ import copy
 
 import numpy as np
 import pytest
+from analysis_helpers import spherical_cap
 
 from gscad.analysis import match_shape, relax
 from gscad.analysis.match import ShapeMatch, anchor_frames, end_segments, fabrication_supports, support_map
@@ -22,13 +23,7 @@ MAT = Material.gfrp()
 def _dome(n=5, span=4.0, rise=0.8, section=TUBE):
     """A spherical-cap grid of n x n nodes, bars straight at rest laid on it, border pinned; also the
     (n, n) node index of every grid point."""
-    R = (span**2 / 2 + rise**2) / (2 * rise)
-    s = np.linspace(-span / 2, span / 2, n)
-    X, Y = np.meshgrid(s, s, indexing="ij")
-    P = np.stack([X, Y, np.sqrt(R**2 - X**2 - Y**2) - (R - rise)], axis=-1)
-    lines = [P[i] for i in range(n)] + [P[:, j] for j in range(n)]
-    border = np.vstack([P[0], P[-1], P[1:-1, 0], P[1:-1, -1]])
-    model = StructuralModel.from_members(lines, section, MAT, supports=border)
+    model, P = spherical_cap(section, MAT, n, span, rise)
     index = np.argmin(np.linalg.norm(P.reshape(-1, 1, 3) - model.nodes[None], axis=2), axis=1).reshape(n, n)
     return model, index
 

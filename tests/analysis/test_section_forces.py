@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from analysis_helpers import bend45
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
@@ -13,7 +14,7 @@ from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import ErectedShape, relax
 from gscad.analysis.section_frame import section_axes
 from gscad.errors import InputError
-from gscad.materials import Material, Rectangle, Section, Tube
+from gscad.materials import Material, Rectangle, Tube
 
 MAT = Material.gfrp()
 TUBE = Tube(0.010, 0.001)
@@ -115,18 +116,6 @@ def test_lath_clamped_out_of_plane_against_kirchhoff_rod(lath):
     np.testing.assert_allclose(r.torque, r.section_forces[:, :, 3].mean(axis=1))
 
 
-class _UnitSquare(Section):
-    """The 45° bend benchmark's section: A = 1, I = 1/12, J = 1/6."""
-
-    A: float = 1.0
-    I_n: float = 1.0 / 12
-    I_g: float = 1.0 / 12
-    J: float = 1.0 / 6
-    v_n: float = 0.5
-    v_g: float = 0.5
-    kind = "benchmark"
-
-
 def _statics(model, r, P):
     """Largest deviation of the force from the tip load P and of the moments from (x_tip - x) x P,
     relative to |P| and |P| x the largest arm."""
@@ -141,14 +130,7 @@ def _statics(model, r, P):
 def test_45_degree_bend_statics():
     # Bathe & Bolourchi 1979: the 45° arc of radius 100 clamped at its start, a dead tip load 600 out of its
     # plane (as in test_torsion). Every element carries the tip load and its moment about the element ends.
-    n = 16
-    phi = np.linspace(0.0, np.pi / 4, n + 1)
-    pts = np.c_[100 * np.sin(phi), 100 * (1 - np.cos(phi)), 0 * phi]
-    mat = Material("benchmark", E=1e7, G=0.5e7, density=1.0, strength=1e9)
-    model = StructuralModel.from_members([pts], _UnitSquare(), mat, supports=[[0, 0, 0]],
-                                         support_kind="clamped")
-    F = np.zeros((n + 1, 3))
-    F[-1, 2] = 600.0
+    model, F = bend45()
     r = relax(model, loads=F, rest_shape="start", rtol=1e-10, atol=1e-8)
     assert r.converged and r.torsion
     ef, em = _statics(model, r, F[-1])

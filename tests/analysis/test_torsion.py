@@ -8,13 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from analysis_helpers import UnitSquare, bend45
 import scipy.linalg as sla
 
 from gscad.analysis._twist import TwistSystem, needs_torsion, torsion_modulus
 from gscad.analysis.model import StructuralModel
 from gscad.analysis.relax import ErectedShape, relax
 from gscad.errors import InputError
-from gscad.materials import Material, Rectangle, Section, Tube
+from gscad.materials import Material, Rectangle, Tube
 
 TUBE = Tube(0.010, 0.001)
 MAT = Material.gfrp()
@@ -102,19 +103,6 @@ def test_lateral_torsional_buckling_of_cantilever_strip():
     assert pushed.success or "unstable" in pushed.message or "neutral" in pushed.message
 
 
-@dataclass(frozen=True)
-class _UnitSquare(Section):
-    """The benchmark's section: A = 1, I = 1/12, J = 1/6 (GJ = 8.333e5 with G = E/2)."""
-
-    A: float = 1.0
-    I_n: float = 1.0 / 12
-    I_g: float = 1.0 / 12
-    J: float = 1.0 / 6
-    v_n: float = 0.5
-    v_g: float = 0.5
-    kind = "benchmark"
-
-
 def test_45_degree_bend_benchmark():
     # Bathe & Bolourchi 1979 (IJNME 14:961), Simo & Vu-Quoc 1986 (CMAME 58:79), Cardona & Géradin 1988:
     # a 45° arc of radius 100 (here from (0, 0, 0) tangent to +x, centre (0, 100, 0)), unit square
@@ -122,14 +110,7 @@ def test_45_degree_bend_benchmark():
     # out of its plane. Simo & Vu-Quoc (8 elements): tip (47.23, 15.79, 53.37); Bathe & Bolourchi:
     # displacement (-23.5, -13.4, 53.4) = tip (47.2, 15.9, 53.4); a converged spectral element (kynema
     # docs) gives (47.06, 15.57, 53.58). 1 % on each component.
-    n = 16
-    phi = np.linspace(0.0, np.pi / 4, n + 1)
-    pts = np.c_[100 * np.sin(phi), 100 * (1 - np.cos(phi)), 0 * phi]
-    mat = Material("benchmark", E=1e7, G=0.5e7, density=1.0, strength=1e9)
-    model = StructuralModel.from_members([pts], _UnitSquare(), mat, supports=[[0, 0, 0]],
-                                         support_kind="clamped")
-    F = np.zeros((n + 1, 3))
-    F[-1, 2] = 600.0
+    model, F = bend45()
     r = relax(model, loads=F, rest_shape="start")
     assert r.converged and r.torsion
     np.testing.assert_allclose(r.nodes[-1], [47.23, 15.79, 53.37], rtol=1e-2)
@@ -284,7 +265,7 @@ def test_bad_input_typed_errors():
         relax(model, support_rotations=[0.1])
 
     @dataclass(frozen=True)
-    class NoTorsion(_UnitSquare):
+    class NoTorsion(UnitSquare):
         J: float = 0.0
 
     flat = StructuralModel.from_members([_straight(4)], NoTorsion(), MAT, supports="ends")
